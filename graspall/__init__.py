@@ -1,0 +1,5 @@
+"""GraspALL: illumination-adaptive garment perception and grasping (the project's brain).
+
+This package never imports pybullet or zmq; ``sim`` and ``real`` implement the
+interfaces it defines.
+"""

@@ -1,0 +1,57 @@
+"""Image conventions shared by every part: luminance, and metric depth <-> uint16 millimetres.
+
+Luminance is the paper's definition: the mean of the image's grey-level histogram (0-255).
+Depth is float32 metres in memory (0 = invalid) and uint16 millimetres on disk and on the wire.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+# ITU-R BT.601 weights, the ones OpenCV's RGB->GRAY uses, so every part agrees on "grey".
+_GREY_WEIGHTS = np.array([0.299, 0.587, 0.114], dtype=np.float64)
+DEPTH_MM_MAX = 65535  # uint16 ceiling: 65.535 m, far beyond any indoor sensor
+
+
+def grey(rgb: np.ndarray) -> np.ndarray:
+    """uint8 grey levels of an (H, W, 3) uint8 RGB image."""
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {rgb.dtype} {rgb.shape}")
+    g = rgb.astype(np.float64) @ _GREY_WEIGHTS
+    return np.clip(np.rint(g), 0, 255).astype(np.uint8)
+
+
+def grey_histogram(rgb: np.ndarray, bins: int = 256) -> np.ndarray:
+    """Normalised histogram of the grey levels over ``bins`` equal intervals of 0-255."""
+    counts = np.bincount(grey(rgb).ravel(), minlength=256).astype(np.float64)
+    if bins != 256:
+        if 256 % bins:
+            raise ValueError(f"bins must divide 256, got {bins}")
+        counts = counts.reshape(bins, 256 // bins).sum(axis=1)
+    return counts / counts.sum()
+
+
+def luminance(rgb: np.ndarray) -> float:
+    """Mean of the grey-level histogram, 0-255 (the paper's image luminance)."""
+    hist = grey_histogram(rgb)
+    return float(hist @ np.arange(256))
+
+
+def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
+    """float metres (0 or non-finite = invalid) -> uint16 millimetres (0 = invalid).
+
+    Raises instead of clipping: a depth beyond the uint16 range is a bug upstream.
+    """
+    d = np.asarray(depth_m, dtype=np.float64)
+    valid = np.isfinite(d) & (d > 0)
+    mm = np.zeros(d.shape, dtype=np.float64)
+    mm[valid] = np.rint(d[valid] * 1000.0)
+    if valid.any() and (mm[valid].max() > DEPTH_MM_MAX or d[valid].min() < 0):
+        raise ValueError(f"depth {d[valid].max():.3f} m exceeds the uint16 millimetre range")
+    return mm.astype(np.uint16)
+
+
+def mm_to_depth(depth_mm: np.ndarray) -> np.ndarray:
+    """uint16 millimetres (0 = invalid) -> float32 metres (0 = invalid)."""
+    if depth_mm.dtype != np.uint16:
+        raise ValueError(f"expected uint16 millimetres, got {depth_mm.dtype}")
+    return depth_mm.astype(np.float32) / 1000.0

@@ -1,0 +1,204 @@
+"""Configuration of the simulated world and the dataset generator, with validation.
+
+Each section is a dataclass whose fields carry unit and reason; YAML only fills them
+(``graspall.config.from_dict``), and ``validate`` rejects impossible values with the
+key name and the allowed values before any work starts.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from graspall.config import ConfigError, from_dict, load_config
+
+GARMENT_CATEGORIES: tuple[str, ...] = (
+    "top", "trousers", "brief", "skirt", "sock", "glove", "hat", "tie", "scarf",
+)  # the nine categories the paper names; semantic id = position in the config's list + 1
+SCENE_TYPES: tuple[str, ...] = ("sofa", "bed")  # the paper's living-room sofa and bedroom bed
+
+
+@dataclass
+class SceneConfig:
+    types: list[str] = field(default_factory=lambda: list(SCENE_TYPES))  # drawn uniformly per scene
+    categories: list[str] = field(default_factory=lambda: list(GARMENT_CATEGORIES))  # mask ids 1..K in this order
+    garments_min: int = 1  # garments per scene, inclusive range (paper scenes hold a few)
+    garments_max: int = 4
+    drop_height_m: list[float] = field(default_factory=lambda: [0.08, 0.25])  # above the surface, before settling
+    max_tilt_deg: float = 50.0  # random roll/pitch at the drop, so garments land folded
+    fold_probability: float = 0.6  # chance a garment starts partly folded (wrinkles, double layers)
+    furniture_jitter_m: float = 0.05  # position jitter of the furniture, per axis
+    furniture_yaw_jitter_deg: float = 4.0
+    physics_dt: float = 1.0 / 300.0  # s; 1/240 rests at the margin (reference facts); 1/300 halves cloth-cloth blow-ups
+    settle_max_s: float = 1.6  # s of simulated time at most
+    settle_min_s: float = 0.5  # s before the stillness test may stop settling
+    settle_speed_mps: float = 0.05  # settled when no vertex moves faster than this
+    setup_retries: int = 3  # new layouts tried when a settle fails (garment blown up or off the furniture)
+
+
+@dataclass
+class CameraConfig:
+    size: int = 256  # px, square images (512 in the paper-scale config)
+    fov_deg: float = 60.0  # vertical field of view
+    near_m: float = 0.1
+    far_m: float = 4.0
+    height_m: float = 2.0  # camera above the floor, over the centre of the work surface
+    offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0])  # x, y of the camera from the surface centre
+    target_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0])  # where it looks, from the surface centre
+    up: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0])  # world direction that is "up" in the image
+
+
+@dataclass
+class LightingConfig:
+    levels: int = 8  # K illumination settings per scene; a group shares geometry, depth and masks
+    intensity_max: list[float] = field(default_factory=lambda: [0.6, 0.85])  # brightest setting's light scale
+    intensity_min: list[float] = field(default_factory=lambda: [0.0015, 0.003])  # darkest setting's light scale
+    spacing_exponent: float = 3.0  # levels are even in intensity ** (1/this): more of them in the dark
+    intensity_jitter: float = 0.15  # relative jitter of the inner log-spaced levels (keeps their order)
+    ambient_coeff: list[float] = field(default_factory=lambda: [0.35, 0.55])  # renderer ambient at full scale
+    diffuse_coeff: list[float] = field(default_factory=lambda: [0.45, 0.7])  # renderer diffuse at full scale
+    specular_coeff: float = 0.05
+    elevation_deg: list[float] = field(default_factory=lambda: [35.0, 85.0])  # light direction above the horizon
+    direction_jitter_deg: float = 12.0  # per-setting wobble of the group's light direction
+    bright_temperature_k: list[float] = field(default_factory=lambda: [5000.0, 6500.0])  # daylight end
+    dark_temperature_k: list[float] = field(default_factory=lambda: [2500.0, 3500.0])  # warm lamp end
+    shadows: bool = True
+
+
+@dataclass
+class SensorConfig:
+    """Camera-side degradation applied after rendering: what makes a dark frame look dark."""
+    white_balance_k: float = 5500.0  # fixed camera white balance; other light temperatures tint the image
+    full_well_e: float = 3000.0  # electrons at a unit-radiance pixel; sets shot noise
+    read_noise_e: float = 4.0  # electrons rms, amplified by gain
+    auto_gain_strength: float = 0.4  # 0 = fixed gain, 1 = full auto-exposure; partial keeps order
+    target_mean: float = 0.18  # linear mean the auto-exposure aims for
+    max_gain: float = 8.0  # ISO ceiling: below this the image just gets darker
+    adc_bits: int = 10  # quantisation before gain, so dark frames band
+    black_level: float = 0.012  # fraction of full scale subtracted and crushed to 0
+    gamma: float = 2.2  # display encoding of the linear sensor signal
+
+
+@dataclass
+class DepthNoiseConfig:
+    """Optional RGB-D depth sensor model (off by default; for testing depth enhancement)."""
+    enabled: bool = False
+    sigma_m: float = 0.001  # noise floor
+    sigma_per_m2: float = 0.0012  # grows with the square of range, as structured light does
+    edge_jump_m: float = 0.02  # a depth step larger than this is an edge; holes appear beside it
+    edge_hole_probability: float = 0.5
+    dark_albedo: float = 0.08  # surfaces darker than this (linear) lose returns
+    dark_hole_probability: float = 0.4
+    glancing_deg: float = 70.0  # surfaces seen more obliquely than this lose returns
+    glancing_hole_probability: float = 0.6
+
+
+@dataclass
+class DatasetConfig:
+    scenes: int = 300  # a few hundred scenes x 8 levels = a few thousand images
+    test_fraction: float = 0.15  # split by scene: no scene in both
+    seed: int = 0
+
+
+@dataclass
+class SimConfig:
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    lighting: LightingConfig = field(default_factory=LightingConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    depth_noise: DepthNoiseConfig = field(default_factory=DepthNoiseConfig)
+
+
+def _require(ok: bool, key: str, message: str) -> None:
+    if not ok:
+        raise ConfigError(f"{key}: {message}")
+
+
+def _range(values: list[float], key: str, low: float, high: float) -> None:
+    _require(len(values) == 2, key, f"expected [min, max], got {values}")
+    _require(low <= values[0] <= values[1] <= high, key,
+             f"expected {low} <= min <= max <= {high}, got {values}")
+
+
+def validate(cfg: SimConfig) -> SimConfig:
+    """Raise ``ConfigError`` naming the first impossible value; return ``cfg`` unchanged otherwise."""
+    s, c, l, n, d = cfg.scene, cfg.camera, cfg.lighting, cfg.sensor, cfg.dataset
+    _require(d.scenes > 0, "dataset.scenes", f"must be a positive count, got {d.scenes}")
+    _require(0.0 <= d.test_fraction < 1.0, "dataset.test_fraction", f"must be in [0, 1), got {d.test_fraction}")
+    _require(len(s.types) > 0, "scene.types", f"must name at least one of {list(SCENE_TYPES)}")
+    for i, t in enumerate(s.types):
+        _require(t in SCENE_TYPES, f"scene.types[{i}]", f"unknown scene type '{t}'; allowed: {list(SCENE_TYPES)}")
+    _require(len(s.categories) > 0, "scene.categories", f"must name at least one of {list(GARMENT_CATEGORIES)}")
+    for i, cat in enumerate(s.categories):
+        _require(cat in GARMENT_CATEGORIES, f"scene.categories[{i}]",
+                 f"unknown category '{cat}'; allowed: {list(GARMENT_CATEGORIES)}")
+    _require(len(set(s.categories)) == len(s.categories), "scene.categories", "lists a category twice")
+    _require(s.garments_min > 0, "scene.garments_min", f"must be a positive count, got {s.garments_min}")
+    _require(s.garments_max >= s.garments_min, "scene.garments_max",
+             f"must be >= scene.garments_min ({s.garments_min}), got {s.garments_max}")
+    _require(s.garments_max <= 8, "scene.garments_max", f"at most 8 garments fit the work surface, got {s.garments_max}")
+    _range(s.drop_height_m, "scene.drop_height_m", 0.0, 1.0)
+    _require(0 <= s.max_tilt_deg <= 90, "scene.max_tilt_deg", f"must be in [0, 90], got {s.max_tilt_deg}")
+    _require(0 <= s.fold_probability <= 1, "scene.fold_probability", f"must be in [0, 1], got {s.fold_probability}")
+    _require(0 < s.physics_dt <= 1 / 120, "scene.physics_dt",
+             f"must be in (0, 1/120] s (coarser steps let cloth sink), got {s.physics_dt}")
+    _require(0 < s.settle_min_s <= s.settle_max_s, "scene.settle_max_s",
+             f"need 0 < settle_min_s <= settle_max_s, got {s.settle_min_s}, {s.settle_max_s}")
+    _require(s.settle_speed_mps > 0, "scene.settle_speed_mps", f"must be positive, got {s.settle_speed_mps}")
+    _require(s.setup_retries >= 0, "scene.setup_retries", f"must be >= 0, got {s.setup_retries}")
+    _require(s.furniture_jitter_m >= 0, "scene.furniture_jitter_m", f"must be >= 0, got {s.furniture_jitter_m}")
+
+    _require(16 <= c.size <= 2048, "camera.size", f"must be an image side in [16, 2048] px, got {c.size}")
+    _require(1.0 <= c.fov_deg <= 150.0, "camera.fov_deg", f"must be in [1, 150] degrees, got {c.fov_deg}")
+    _require(c.near_m > 0, "camera.near_m", f"must be positive, got {c.near_m}")
+    _require(c.far_m > c.near_m, "camera.far_m", f"must exceed camera.near_m ({c.near_m}), got {c.far_m}")
+    _require(c.far_m * 1000 <= 65535, "camera.far_m", f"must be <= 65.535 m to fit uint16 mm depth, got {c.far_m}")
+    _require(len(c.offset_m) == 2 and len(c.target_offset_m) == 2, "camera.offset_m",
+             "offset_m and target_offset_m are [x, y] pairs")
+    _require(len(c.up) == 3, "camera.up", f"expected [x, y, z], got {c.up}")
+    # The camera must be above the work surface (furniture tops are below 1 m) and the up
+    # vector must not be parallel to the viewing direction, or the view is undefined.
+    _require(1.0 < c.height_m <= 5.0, "camera.height_m", f"must be in (1, 5] m, above the furniture, got {c.height_m}")
+    view = [c.target_offset_m[0] - c.offset_m[0], c.target_offset_m[1] - c.offset_m[1], 0.5 - c.height_m]
+    norm_v = math.sqrt(sum(v * v for v in view))
+    norm_u = math.sqrt(sum(u * u for u in c.up))
+    _require(norm_u > 0, "camera.up", "must be a non-zero vector")
+    cos = abs(sum(a * b for a, b in zip(view, c.up))) / (norm_v * norm_u)
+    _require(cos < 0.99, "camera.up", f"is parallel to the viewing direction {view}; pick a horizontal up vector")
+
+    _require(2 <= l.levels <= 32, "lighting.levels", f"must be in [2, 32] settings per scene, got {l.levels}")
+    _range(l.intensity_max, "lighting.intensity_max", 1e-4, 4.0)
+    _range(l.intensity_min, "lighting.intensity_min", 1e-5, 4.0)
+    _require(l.intensity_min[1] < l.intensity_max[0], "lighting.intensity_min",
+             f"must stay below lighting.intensity_max {l.intensity_max}, got {l.intensity_min}")
+    _require(1.0 <= l.spacing_exponent <= 8.0, "lighting.spacing_exponent", f"must be in [1, 8], got {l.spacing_exponent}")
+    _require(0 <= l.intensity_jitter < 0.5, "lighting.intensity_jitter", f"must be in [0, 0.5), got {l.intensity_jitter}")
+    _range(l.ambient_coeff, "lighting.ambient_coeff", 0.0, 1.0)
+    _range(l.diffuse_coeff, "lighting.diffuse_coeff", 0.0, 1.0)
+    _require(0 <= l.specular_coeff <= 1, "lighting.specular_coeff", f"must be in [0, 1], got {l.specular_coeff}")
+    _range(l.elevation_deg, "lighting.elevation_deg", 5.0, 90.0)
+    _range(l.bright_temperature_k, "lighting.bright_temperature_k", 1000.0, 40000.0)
+    _range(l.dark_temperature_k, "lighting.dark_temperature_k", 1000.0, 40000.0)
+
+    _require(1000 <= n.white_balance_k <= 40000, "sensor.white_balance_k", f"must be in [1000, 40000] K, got {n.white_balance_k}")
+    _require(n.full_well_e > 0, "sensor.full_well_e", f"must be positive, got {n.full_well_e}")
+    _require(n.read_noise_e >= 0, "sensor.read_noise_e", f"must be >= 0, got {n.read_noise_e}")
+    _require(0 <= n.auto_gain_strength < 1, "sensor.auto_gain_strength",
+             f"must be in [0, 1): full auto-exposure would erase the luminance ladder, got {n.auto_gain_strength}")
+    _require(n.max_gain >= 1, "sensor.max_gain", f"must be >= 1, got {n.max_gain}")
+    _require(0 < n.target_mean < 1, "sensor.target_mean", f"must be in (0, 1), got {n.target_mean}")
+    _require(8 <= n.adc_bits <= 16, "sensor.adc_bits", f"must be in [8, 16], got {n.adc_bits}")
+    _require(0 <= n.black_level < 0.5, "sensor.black_level", f"must be in [0, 0.5), got {n.black_level}")
+    _require(0.5 <= n.gamma <= 4, "sensor.gamma", f"must be in [0.5, 4], got {n.gamma}")
+    return cfg
+
+
+def load_sim_config(path: str | Path | None) -> SimConfig:
+    """Load and validate a dataset/world config; ``None`` gives the validated defaults."""
+    return validate(load_config(SimConfig, path))
+
+
+def sim_config_from_dict(data: dict) -> SimConfig:
+    """Validated config from an already-parsed mapping (tests, manifests)."""
+    return validate(from_dict(SimConfig, data))

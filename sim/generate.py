@@ -1,0 +1,201 @@
+"""Generate a multi-illumination garment dataset: ``python -m sim.generate --config ... --out DIR``.
+
+Each scene index gets its own random stream (from the dataset seed and the index), so
+the dataset is the same whatever the number of workers or the order scenes finish in,
+and a resumed run regenerates exactly the scenes that are missing.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+from tqdm import tqdm
+
+from graspall.config import ConfigError, to_dict
+from graspall.dataset import (FORMAT_VERSION, DatasetError, atomic_write_bytes, atomic_write_json, complete_scenes,
+                              read_header, remove_stale_temporaries, split_of, write_manifest, write_scene)
+from sim.config import SimConfig, load_sim_config, validate
+
+# Keys that may differ between runs into the same folder without changing what a scene is.
+_NOT_FINGERPRINTED = {("dataset", "scenes")}
+
+
+def config_fingerprint(cfg: SimConfig) -> str:
+    """A short hash of everything that decides the content of a scene."""
+    data = to_dict(cfg)
+    for section, key in _NOT_FINGERPRINTED:
+        data[section].pop(key, None)
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def _config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
+    out = []
+    for key in sorted(set(a) | set(b)):
+        va, vb = a.get(key), b.get(key)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += _config_diff(va, vb, f"{prefix}{key}.")
+        elif va != vb and (prefix.rstrip("."), key) not in _NOT_FINGERPRINTED:
+            out.append(f"{prefix}{key}: {va!r} -> {vb!r}")
+    return out
+
+
+def prepare_folder(out: Path, cfg: SimConfig, allow_mixed: bool) -> str:
+    """Create or check the dataset folder; returns the config fingerprint. No scene work happens here."""
+    fp = config_fingerprint(cfg)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-probe-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise DatasetError(f"output folder {out} is not writable: {exc.strerror or exc}") from None
+    config_text = yaml.safe_dump(to_dict(cfg), sort_keys=False).encode()
+    if (out / "dataset.json").exists():
+        header = read_header(out)
+        if fp not in header["configs"]:
+            if not allow_mixed:
+                old = yaml.safe_load((out / "configs" / f"{header['configs'][-1]}.yaml").read_text())
+                diff = "; ".join(_config_diff(old, to_dict(cfg))[:6])
+                raise DatasetError(f"{out} was made with a different config ({diff}); use another --out, "
+                                   "or pass --allow-mixed-configs to add scenes made with this one")
+            if list(cfg.scene.categories) != header["categories"]:
+                raise DatasetError(f"{out}: scene.categories {cfg.scene.categories} differ from the dataset's "
+                                   f"{header['categories']}; mask ids would disagree, so they cannot be mixed")
+            header["configs"].append(fp)
+            (out / "configs").mkdir(exist_ok=True)
+            atomic_write_bytes(out / "configs" / f"{fp}.yaml", config_text)
+            atomic_write_json(out / "dataset.json", header)
+        return fp
+    (out / "configs").mkdir(exist_ok=True)
+    (out / "scenes").mkdir(exist_ok=True)
+    atomic_write_bytes(out / "configs" / f"{fp}.yaml", config_text)
+    atomic_write_json(out / "dataset.json", {"format": FORMAT_VERSION, "categories": list(cfg.scene.categories),
+                                             "configs": [fp], "seed": cfg.dataset.seed})
+    return fp
+
+
+def scene_rng(seed: int, index: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, index]))
+
+
+# --- worker side: one World per process, reused across its scenes ---------------------------------
+_WORLD = None
+_JOB: dict = {}
+
+
+def _init_worker(cfg: SimConfig, out: Path, fingerprint: str) -> None:
+    global _WORLD
+    from sim.world import World  # pybullet loads in the worker, not in the parent
+    _WORLD = World(cfg)
+    _JOB.update(cfg=cfg, out=out, fingerprint=fingerprint)
+
+
+def generate_scene(index: int) -> dict:
+    """Build, settle, render and write scene ``index``; returns its timing summary."""
+    cfg: SimConfig = _JOB["cfg"]
+    rng = scene_rng(cfg.dataset.seed, index)
+    t0 = time.perf_counter()
+    state = _WORLD.build_scene(rng)
+    t1 = time.perf_counter()
+    cap = _WORLD.capture(state, rng)
+    t2 = time.perf_counter()
+    meta = {
+        "index": index, "seed": cfg.dataset.seed, "config": _JOB["fingerprint"],
+        "split": split_of(cfg.dataset.seed, index, cfg.dataset.test_fraction),
+        "scene_type": state.layout.scene_type, "layout": state.layout.metadata,
+        "garments": [{"instance_id": g.instance_id, "category_id": g.category_id, **g.sample.metadata(),
+                      "visible_px": int((cap.instance == g.instance_id).sum())} for g in state.garments],
+        "camera": state.camera.metadata(),
+        "images": [{"file": f"rgb_{k:02d}.png", "luminance": round(cap.luminance[k], 3), "gain": round(cap.gain[k], 4),
+                    "light": cap.settings[k].metadata()} for k in range(len(cap.rgb))],
+        "settle": {"simulated_s": round(state.settle_s, 3), "layouts_tried": state.attempts},
+    }
+    write_scene(_JOB["out"], index, cap.rgb, cap.depth, cap.semantic, cap.instance, meta)
+    t3 = time.perf_counter()
+    return {"index": index, "settle_s": state.settle_wall_s, "build_s": t1 - t0 - state.settle_wall_s,
+            "render_s": t2 - t1, "write_s": t3 - t2, "images": len(cap.rgb)}
+
+
+def _run_inline(cfg: SimConfig, out: Path, fp: str, pending: list[int], progress) -> list[dict]:
+    _init_worker(cfg, out, fp)
+    try:
+        results = []
+        for index in pending:
+            results.append(generate_scene(index))
+            progress.update(1)
+        return results
+    finally:
+        _WORLD.close()
+
+
+def generate(cfg: SimConfig, out: Path, workers: int = 1, allow_mixed: bool = False, quiet: bool = False) -> dict:
+    """Generate every missing scene of ``cfg`` into ``out``; returns a run summary."""
+    validate(cfg)
+    out = Path(out)
+    fp = prepare_folder(out, cfg, allow_mixed)
+    stale = remove_stale_temporaries(out)
+    done = set(complete_scenes(out))
+    pending = [i for i in range(cfg.dataset.scenes) if i not in done]
+    t0 = time.perf_counter()
+    progress = tqdm(total=len(pending), desc="scenes", unit="scene", disable=quiet)
+    if workers <= 1 or len(pending) <= 1:
+        results = _run_inline(cfg, out, fp, pending, progress)
+    else:
+        ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no pybullet state forked
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(cfg, out, fp)) as pool:
+            results = []
+            for r in pool.imap_unordered(generate_scene, pending):
+                results.append(r)
+                progress.update(1)
+    progress.close()
+    wall = time.perf_counter() - t0
+    manifest = write_manifest(out)
+    return {"generated": len(results), "already_complete": len(done), "stale_removed": stale,
+            "wall_s": wall, "scenes_total": len(manifest["scenes"]), "images_total": manifest["images"],
+            "split": manifest["counts"], "timings": results}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sim.generate", description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="configs/dataset.yaml", help="YAML config (default: %(default)s)")
+    ap.add_argument("--out", required=True, help="dataset folder to create or resume")
+    ap.add_argument("--scenes", type=int, help="override dataset.scenes")
+    ap.add_argument("--seed", type=int, help="override dataset.seed")
+    ap.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)), help="processes (default: cores)")
+    ap.add_argument("--allow-mixed-configs", action="store_true",
+                    help="add scenes made with this config to a folder made with another")
+    ap.add_argument("--preview", metavar="PNG", help="also write a contact sheet of the first scene")
+    args = ap.parse_args(argv)
+    try:
+        cfg = load_sim_config(args.config)
+        if args.scenes is not None:
+            cfg.dataset.scenes = args.scenes
+        if args.seed is not None:
+            cfg.dataset.seed = args.seed
+        validate(cfg)
+        if args.workers < 1:
+            raise ConfigError(f"--workers must be a positive count, got {args.workers}")
+        summary = generate(cfg, Path(args.out), args.workers, args.allow_mixed_configs)
+    except (ConfigError, DatasetError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{summary['generated']} scenes generated ({summary['already_complete']} already complete) in "
+          f"{summary['wall_s']:.1f} s; dataset now {summary['scenes_total']} scenes, {summary['images_total']} images, "
+          f"split {summary['split']}")
+    if args.preview:
+        from sim.preview import write_contact_sheet
+        path = write_contact_sheet(Path(args.out), Path(args.preview))
+        print(f"preview: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""Bad configs fail before any work, with an error naming the key and the allowed values."""
+from __future__ import annotations
+
+import pytest
+
+from graspall.config import ConfigError
+from sim.config import SimConfig, load_sim_config, sim_config_from_dict
+from sim.generate import main as generate_main
+
+
+def test_defaults_are_valid():
+    cfg = load_sim_config(None)
+    assert cfg.camera.size == 256 and cfg.lighting.levels == 8 and len(cfg.scene.categories) == 9
+
+
+def test_unknown_key_is_named_with_allowed_keys():
+    with pytest.raises(ConfigError, match=r"scene\.colour.*allowed keys here:.*categories"):
+        sim_config_from_dict({"scene": {"colour": "red"}})
+
+
+def test_unknown_top_level_section():
+    with pytest.raises(ConfigError, match=r"unknown config key 'robot'"):
+        sim_config_from_dict({"robot": {}})
+
+
+def test_unknown_category_lists_allowed_values():
+    with pytest.raises(ConfigError, match=r"scene\.categories\[1\].*'jacket'.*allowed:.*'trousers'"):
+        sim_config_from_dict({"scene": {"categories": ["top", "jacket"]}})
+
+
+def test_unknown_scene_type():
+    with pytest.raises(ConfigError, match=r"scene\.types\[0\].*'kitchen'"):
+        sim_config_from_dict({"scene": {"types": ["kitchen"]}})
+
+
+@pytest.mark.parametrize("section,key,value", [
+    ("dataset", "scenes", 0), ("dataset", "scenes", -3), ("scene", "garments_min", 0),
+    ("lighting", "levels", 0), ("camera", "size", 0),
+])
+def test_non_positive_counts_are_refused(section, key, value):
+    with pytest.raises(ConfigError, match=rf"{section}\.{key}"):
+        sim_config_from_dict({section: {key: value}})
+
+
+def test_garments_max_below_min():
+    with pytest.raises(ConfigError, match=r"scene\.garments_max"):
+        sim_config_from_dict({"scene": {"garments_min": 3, "garments_max": 2}})
+
+
+@pytest.mark.parametrize("camera,key", [
+    ({"fov_deg": 0.0}, "camera.fov_deg"),
+    ({"near_m": 0.0}, "camera.near_m"),
+    ({"near_m": 2.0, "far_m": 1.0}, "camera.far_m"),
+    ({"height_m": 0.3}, "camera.height_m"),
+    ({"up": [0.0, 0.0, 1.0]}, "camera.up"),  # parallel to looking straight down
+])
+def test_impossible_camera(camera, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        sim_config_from_dict({"camera": camera})
+
+
+def test_wrong_type_is_named():
+    with pytest.raises(ConfigError, match=r"camera\.size: expected an integer"):
+        sim_config_from_dict({"camera": {"size": "big"}})
+
+
+def test_yaml_file_error_names_the_file(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("lighting:\n  levles: 8\n")
+    with pytest.raises(ConfigError, match=r"bad\.yaml.*lighting\.levles"):
+        load_sim_config(path)
+
+
+def test_cli_refuses_bad_config_before_any_work(tmp_path, capsys):
+    path = tmp_path / "bad.yaml"
+    path.write_text("scene:\n  categories: [top, cape]\n")
+    out = tmp_path / "never"
+    assert generate_main(["--config", str(path), "--out", str(out), "--workers", "1"]) == 2
+    assert "scene.categories[1]" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_cli_refuses_unwritable_output(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    assert generate_main(["--out", str(blocker / "ds"), "--scenes", "1", "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "not writable" in err and str(blocker / "ds") in err
+
+
+def test_cli_refuses_non_positive_scene_count(tmp_path, capsys):
+    assert generate_main(["--out", str(tmp_path / "ds"), "--scenes", "0"]) == 2
+    assert "dataset.scenes" in capsys.readouterr().err
