@@ -1,0 +1,88 @@
+"""Grasp point selection from a semantic mask and depth (paper, "Category-Specific Grasp Point Generation").
+
+``depth_optimal`` is the paper's search: the class with the largest area; the k pixels of
+it nearest the camera; of those, the one nearest the centre of the class region's
+minimum-area rectangle. ``geometric_centre`` is the baseline it improves on: the centre
+of that rectangle itself, wherever it falls. ``deproject`` turns the chosen pixel into
+a 3-D point in the arm's base frame.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+STRATEGIES = ("depth-optimal", "centre")
+
+
+class NoGraspError(ValueError):
+    """The mask holds no garment pixel with valid depth: there is nothing to grasp."""
+
+
+@dataclass(frozen=True)
+class GraspPixel:
+    u: int  # column
+    v: int  # row
+    class_id: int  # the chosen class c* (the basket to use)
+    region_px: int  # |Omega_c*|
+    centre: tuple[float, float]  # (u, v) of the minimum-area rectangle's centre
+
+
+def _largest_class(mask: np.ndarray, valid: np.ndarray) -> tuple[int, np.ndarray]:
+    counts = np.bincount(mask[valid & (mask > 0) & (mask != 255)].ravel(), minlength=1)
+    counts[0] = 0
+    if counts.max() == 0:
+        raise NoGraspError("no garment pixel with valid depth in the mask")
+    c = int(np.argmax(counts))  # ties go to the lower class id, deterministically
+    return c, (mask == c) & valid
+
+
+def _rect_centre(region: np.ndarray) -> tuple[float, float]:
+    v, u = np.nonzero(region)
+    (cu, cv), _, _ = cv2.minAreaRect(np.column_stack([u, v]).astype(np.float32))
+    return float(cu), float(cv)
+
+
+def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50) -> GraspPixel:
+    """The paper's depth-optimal grasp pixel; ``k`` is the number of nearest-to-camera candidates."""
+    if k < 1:
+        raise ValueError(f"k must be a positive count of candidate pixels, got {k}")
+    if mask.shape != depth.shape:
+        raise ValueError(f"mask {mask.shape} and depth {depth.shape} differ in shape")
+    valid = depth > 0
+    c, region = _largest_class(mask, valid)
+    centre = _rect_centre(region)
+    v, u = np.nonzero(region)
+    d = depth[v, u]
+    top = np.argsort(d, kind="stable")[:k]  # p_1..p_k: smallest depth
+    dist = np.hypot(u[top] - centre[0], v[top] - centre[1])
+    best = top[int(np.argmin(dist))]
+    return GraspPixel(int(u[best]), int(v[best]), c, int(region.sum()), centre)
+
+
+def geometric_centre(mask: np.ndarray, depth: np.ndarray) -> GraspPixel:
+    """The baseline: the centre of the largest class's minimum-area rectangle, on the garment or not."""
+    valid = depth > 0
+    c, region = _largest_class(mask, valid)
+    centre = _rect_centre(region)
+    h, w = mask.shape
+    u, v = int(np.clip(round(centre[0]), 0, w - 1)), int(np.clip(round(centre[1]), 0, h - 1))
+    return GraspPixel(u, v, c, int(region.sum()), centre)
+
+
+def choose(strategy: str, mask: np.ndarray, depth: np.ndarray, k: int = 50) -> GraspPixel:
+    if strategy == "depth-optimal":
+        return depth_optimal(mask, depth, k)
+    if strategy == "centre":
+        return geometric_centre(mask, depth)
+    raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")
+
+
+def deproject(u: float, v: float, depth_m: float, intrinsics: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
+    """(3,) base-frame point of pixel (u, v) at metric depth ``depth_m`` (z along the optical axis)."""
+    if not depth_m > 0:
+        raise NoGraspError(f"pixel ({u}, {v}) has no valid depth")
+    fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
+    p_cam = np.array([(u - cx) / fx * depth_m, (v - cy) / fy * depth_m, depth_m, 1.0])
+    return (T_base_cam @ p_cam)[:3]

@@ -1,0 +1,73 @@
+"""Grasp strategies on hand-made masks and depth maps: the pixels each one must choose."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from graspall.grasp import NoGraspError, choose, deproject, depth_optimal, geometric_centre
+
+
+def _scene():
+    """A 40x60 mask: class 2 (large, with a raised fold) and class 5 (small)."""
+    mask = np.zeros((40, 60), np.uint8)
+    depth = np.full((40, 60), 1.5, np.float32)
+    mask[5:35, 5:45] = 2
+    depth[5:35, 5:45] = 1.40
+    mask[10:20, 50:58] = 5
+    depth[10:20, 50:58] = 1.30  # nearer the camera, but the smaller class
+    depth[8:12, 30:34] = 1.35  # a fold of class 2, off-centre (the centre is u=24.5, v=19.5)
+    depth[25:27, 6:8] = 1.34  # a higher fold, far from the centre
+    return mask, depth
+
+
+def test_depth_optimal_picks_the_near_pixel_closest_to_the_centre():
+    mask, depth = _scene()
+    g = depth_optimal(mask, depth, k=20)
+    assert g.class_id == 2 and g.region_px == 30 * 40
+    assert g.centre == pytest.approx((24.5, 19.5))
+    # The 20 nearest pixels are the 4 of the high fold and 16 of the 1.35 m fold;
+    # of those, the fold pixel nearest the centre wins.
+    assert (g.u, g.v) == (30, 11)
+
+
+def test_small_k_keeps_only_the_highest_point():
+    mask, depth = _scene()
+    g = depth_optimal(mask, depth, k=4)
+    assert 6 <= g.u <= 7 and 25 <= g.v <= 26
+
+
+def test_centre_strategy_takes_the_rectangle_centre_even_off_the_garment():
+    mask = np.zeros((30, 30), np.uint8)
+    depth = np.full((30, 30), 1.0, np.float32)
+    mask[2:29, 2:8] = 1  # two legs of one class (pixels 2..28), the gap between them bare
+    mask[2:29, 23:29] = 1
+    g = geometric_centre(mask, depth)
+    assert (g.u, g.v) == (15, 15) and mask[g.v, g.u] == 0
+    d = depth_optimal(mask, depth, k=10_000)
+    assert mask[d.v, d.u] == 1, "depth-optimal stays on the garment"
+
+
+def test_invalid_depth_and_ignore_are_never_chosen():
+    mask, depth = _scene()
+    depth[8:12, 30:34] = 0.0  # the fold's depth is missing
+    mask[25:27, 6:8] = 255
+    g = depth_optimal(mask, depth, k=20)
+    assert depth[g.v, g.u] > 0 and mask[g.v, g.u] == 2
+
+
+def test_empty_mask_and_unknown_strategy():
+    with pytest.raises(NoGraspError):
+        depth_optimal(np.zeros((5, 5), np.uint8), np.ones((5, 5), np.float32))
+    with pytest.raises(ValueError, match="unknown grasp strategy 'random'.*depth-optimal"):
+        choose("random", *_scene())
+
+
+def test_deproject_inverts_the_pinhole_projection():
+    K = np.array([[200.0, 0, 63.5], [0, 200.0, 63.5], [0, 0, 1]])
+    T = np.eye(4)
+    T[:3, :3] = [[1, 0, 0], [0, -1, 0], [0, 0, -1]]  # looking down from 2 m
+    T[:3, 3] = [0.1, 0.2, 2.0]
+    p = deproject(63.5 + 20, 63.5 - 10, 1.5, K, T)
+    assert p == pytest.approx([0.1 + 0.15, 0.2 + 0.075, 0.5])
+    with pytest.raises(NoGraspError):
+        deproject(1, 1, 0.0, K, T)
