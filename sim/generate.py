@@ -82,8 +82,12 @@ def prepare_folder(out: Path, cfg: SimConfig, allow_mixed: bool) -> str:
     return fp
 
 
-def scene_rng(seed: int, index: int) -> np.random.Generator:
-    return np.random.default_rng(np.random.SeedSequence([seed, index]))
+SCENE_ROUNDS = 3  # fresh random streams tried for one scene index before the run gives up
+
+
+def scene_rng(seed: int, index: int, round_: int = 0) -> np.random.Generator:
+    """The random stream of scene ``index``; a later ``round_`` when the earlier one's garments would not settle."""
+    return np.random.default_rng(np.random.SeedSequence([seed, index] + ([round_] if round_ else [])))
 
 
 # --- worker side: one World per process, reused across its scenes ---------------------------------
@@ -100,10 +104,19 @@ def _init_worker(cfg: SimConfig, out: Path, fingerprint: str) -> None:
 
 def generate_scene(index: int) -> dict:
     """Build, settle, render and write scene ``index``; returns its timing summary."""
+    from sim.world import SceneSetupError
     cfg: SimConfig = _JOB["cfg"]
-    rng = scene_rng(cfg.dataset.seed, index)
     t0 = time.perf_counter()
-    state = _WORLD.build_scene(rng)
+    for round_ in range(SCENE_ROUNDS):
+        # Deterministic fallback: a resumed run walks the same rounds and gets the same scene.
+        rng = scene_rng(cfg.dataset.seed, index, round_)
+        try:
+            state = _WORLD.build_scene(rng)
+            break
+        except SceneSetupError as exc:
+            failure = exc
+    else:
+        raise SceneSetupError(f"scene {index}: {failure}") from None
     t1 = time.perf_counter()
     cap = _WORLD.capture(state, rng)
     t2 = time.perf_counter()
@@ -116,7 +129,7 @@ def generate_scene(index: int) -> dict:
         "camera": state.camera.metadata(),
         "images": [{"file": f"rgb_{k:02d}.png", "luminance": round(cap.luminance[k], 3), "gain": round(cap.gain[k], 4),
                     "light": cap.settings[k].metadata()} for k in range(len(cap.rgb))],
-        "settle": {"simulated_s": round(state.settle_s, 3), "layouts_tried": state.attempts},
+        "settle": {"simulated_s": round(state.settle_s, 3), "layouts_tried": state.attempts, "round": round_},
     }
     write_scene(_JOB["out"], index, cap.rgb, cap.depth, cap.semantic, cap.instance, meta)
     t3 = time.perf_counter()

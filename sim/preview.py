@@ -26,12 +26,16 @@ def colour_mask(mask: np.ndarray) -> np.ndarray:
 
 
 def colour_depth(depth: np.ndarray) -> np.ndarray:
+    """Depth by rank (histogram-equalised) so centimetre folds on a flat surface still show."""
     valid = depth > 0
     out = np.zeros((*depth.shape, 3), np.uint8)
     if valid.any():
-        lo, hi = np.percentile(depth[valid], [1, 99])
-        norm = np.clip((depth - lo) / max(hi - lo, 1e-6), 0, 1)
-        out = cv2.applyColorMap((255 * (1 - norm)).astype(np.uint8), cv2.COLORMAP_TURBO)[..., ::-1].copy()
+        order = np.argsort(depth[valid], kind="stable")
+        rank = np.empty(order.size)
+        rank[order] = np.arange(order.size) / max(order.size - 1, 1)
+        ranks = np.zeros(depth.shape)
+        ranks[valid] = rank
+        out = cv2.applyColorMap((255 * (1 - ranks)).astype(np.uint8), cv2.COLORMAP_TURBO)[..., ::-1].copy()
         out[~valid] = 0
     return out
 

@@ -54,7 +54,7 @@ class SceneState:
     garments: list[Garment]
     furniture: dict[int, str]  # body id -> box name
     settle_s: float  # simulated seconds of settling
-    settle_wall_s: float  # wall-clock seconds spent settling
+    settle_wall_s: float  # wall-clock seconds spent settling, over every layout tried
     attempts: int  # layouts tried before one settled
 
 
@@ -117,10 +117,13 @@ class World:
         """A settled scene; retries with a new layout when the cloth blows up or slides off."""
         sc = self.cfg.scene
         last_reason = ""
+        settle_wall = 0.0  # over every layout tried, failed ones included
+        # The scene type and garment list are drawn once: a retry re-draws only the layout and
+        # the drops, so scenes with more (harder to settle) garments are not under-represented.
+        st = scene_type or str(rng.choice(sc.types))
+        cats = categories or [str(c) for c in rng.choice(
+            sc.categories, size=int(rng.integers(sc.garments_min, sc.garments_max + 1)))]
         for attempt in range(1, sc.setup_retries + 2):
-            st = scene_type or str(rng.choice(sc.types))
-            cats = categories or [str(c) for c in rng.choice(
-                sc.categories, size=int(rng.integers(sc.garments_min, sc.garments_max + 1)))]
             layout = sample_layout(st, sc, rng)
             if attempt > 1:
                 self._reconnect()  # an exploded cloth can leave the engine in a state that hangs the next load
@@ -130,11 +133,11 @@ class World:
             garments = [self._drop(rng, layout, cat, i + 1, placed) for i, cat in enumerate(cats)]
             t0 = time.perf_counter()
             settle_s = self._settle(garments)
-            wall = time.perf_counter() - t0
+            settle_wall += time.perf_counter() - t0
             last_reason = self._check_settled(layout, garments)
             if not last_reason:
                 return SceneState(layout, OverheadCamera(self.cfg.camera, layout.surface), garments, furniture,
-                                  settle_s, wall, attempt)
+                                  settle_s, settle_wall, attempt)
         raise SceneSetupError(f"no usable scene after {sc.setup_retries + 1} layouts: {last_reason}; "
                               "try smaller scene.drop_height_m or fewer garments")
 

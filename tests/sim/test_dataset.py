@@ -150,3 +150,35 @@ def test_interrupted_generation_resumes_with_nothing_lost(tmp_path):
     clean = tmp_path / "clean"
     generate(cfg, clean, workers=1, quiet=True)
     assert _scene_signature(out) == _scene_signature(clean)
+
+
+def test_stats_and_preview(small_dataset, tmp_path):
+    from sim.preview import write_contact_sheet
+    from sim.stats import dataset_stats
+    import cv2
+    out, _ = small_dataset
+    stats = dataset_stats(out)
+    assert stats["scenes"] == 5 and stats["images"] == 20 and sum(stats["luminance"]["images_per_bin"]) == 20
+    assert stats["monotonic_groups"] == 5
+    sheet = write_contact_sheet(out, tmp_path / "sheet.png", scene=2, tile=64)
+    img = cv2.imread(str(sheet))
+    assert img.shape == (128, 64 * 5, 3)  # 4 illuminations on top; depth, masks, overlay, legend below
+    with pytest.raises(DatasetError, match="scene 99 is not in"):
+        write_contact_sheet(out, tmp_path / "x.png", scene=99)
+
+
+def test_a_scene_that_will_not_settle_falls_back_to_a_fresh_stream(tmp_path, monkeypatch):
+    import sim.world
+    real = sim.world.World.build_scene
+    calls = []
+
+    def flaky(self, rng, *a, **k):
+        calls.append(1)
+        if len(calls) == 1:
+            raise sim.world.SceneSetupError("cloth blew up")
+        return real(self, rng, *a, **k)
+
+    monkeypatch.setattr(sim.world.World, "build_scene", flaky)
+    generate(_cfg(1), tmp_path / "ds", workers=1, quiet=True)
+    meta = MiggDataset(tmp_path / "ds").scenes[0]
+    assert meta["settle"]["round"] == 1 and len(calls) == 2
