@@ -7,6 +7,8 @@ and a resumed run regenerates exactly the scenes that are missing.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import hashlib
 import json
 import multiprocessing as mp
@@ -95,16 +97,18 @@ _WORLD = None
 _JOB: dict = {}
 
 
-def _init_worker(cfg: SimConfig, out: Path, fingerprint: str) -> None:
+def _init_worker(cfg: SimConfig, out: Path, fingerprint: str, parent_pid: int | None) -> None:
     global _WORLD
     from sim.world import World  # pybullet loads in the worker, not in the parent
     _WORLD = World(cfg)
-    _JOB.update(cfg=cfg, out=out, fingerprint=fingerprint)
+    _JOB.update(cfg=cfg, out=out, fingerprint=fingerprint, parent_pid=parent_pid)
 
 
 def generate_scene(index: int) -> dict:
     """Build, settle, render and write scene ``index``; returns its timing summary."""
     from sim.world import SceneSetupError
+    if _JOB["parent_pid"] is not None and os.getppid() != _JOB["parent_pid"]:
+        os._exit(1)  # the run that owned this worker is gone (killed): writing on would race its successor
     cfg: SimConfig = _JOB["cfg"]
     t0 = time.perf_counter()
     for round_ in range(SCENE_ROUNDS):
@@ -138,7 +142,7 @@ def generate_scene(index: int) -> dict:
 
 
 def _run_inline(cfg: SimConfig, out: Path, fp: str, pending: list[int], progress) -> list[dict]:
-    _init_worker(cfg, out, fp)
+    _init_worker(cfg, out, fp, None)  # in-process: no parent to outlive
     try:
         results = []
         for index in pending:
@@ -154,6 +158,27 @@ def generate(cfg: SimConfig, out: Path, workers: int = 1, allow_mixed: bool = Fa
     validate(cfg)
     out = Path(out)
     fp = prepare_folder(out, cfg, allow_mixed)
+    with _exclusive(out):
+        return _generate_locked(cfg, out, fp, workers, quiet)
+
+
+@contextlib.contextmanager
+def _exclusive(out: Path):
+    """Hold the folder's lock for the whole run: two generators in one folder would race."""
+    lock = open(out / ".lock", "a+")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        raise DatasetError(f"another generator is writing to {out}; wait for it to finish or stop it") from None
+    try:
+        yield
+    finally:
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        lock.close()
+
+
+def _generate_locked(cfg: SimConfig, out: Path, fp: str, workers: int, quiet: bool) -> dict:
     stale = remove_stale_temporaries(out)
     done = set(complete_scenes(out))
     pending = [i for i in range(cfg.dataset.scenes) if i not in done]
@@ -163,7 +188,7 @@ def generate(cfg: SimConfig, out: Path, workers: int = 1, allow_mixed: bool = Fa
         results = _run_inline(cfg, out, fp, pending, progress)
     else:
         ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no pybullet state forked
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(cfg, out, fp)) as pool:
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(cfg, out, fp, os.getpid())) as pool:
             results = []
             for r in pool.imap_unordered(generate_scene, pending):
                 results.append(r)

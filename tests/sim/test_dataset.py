@@ -182,3 +182,14 @@ def test_a_scene_that_will_not_settle_falls_back_to_a_fresh_stream(tmp_path, mon
     generate(_cfg(1), tmp_path / "ds", workers=1, quiet=True)
     meta = MiggDataset(tmp_path / "ds").scenes[0]
     assert meta["settle"]["round"] == 1 and len(calls) == 2
+
+
+def test_a_second_generator_on_the_same_folder_is_refused(tmp_path):
+    import fcntl
+    out = tmp_path / "ds"
+    generate(_cfg(1), out, workers=1, quiet=True)
+    with open(out / ".lock", "a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)  # as a running generator holds it
+        with pytest.raises(DatasetError, match="another generator is writing"):
+            generate(_cfg(2), out, workers=1, quiet=True)
+    assert complete_scenes(out) == [0]
