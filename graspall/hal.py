@@ -67,6 +67,15 @@ class Robot(abc.ABC):
     def baskets(self) -> list[str]:
         """Names of the baskets ``place`` accepts (one per garment category)."""
 
+    @property
+    def workspace(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Base-frame (min, max) corners of the box garments are picked from, or None for anywhere.
+
+        The loop ignores segmented pixels outside it (baskets, floor), as a real cell's
+        region of interest does.
+        """
+        return None
+
     @abc.abstractmethod
     def observe(self) -> Observation:
         """One synchronised RGB-D frame with the camera's calibration."""

@@ -194,6 +194,26 @@ def validate(cfg: SimConfig) -> SimConfig:
     return cfg
 
 
+def validate_trials(cfg: "TrialConfig") -> "TrialConfig":
+    """Raise ``ConfigError`` for an impossible trial setting (and any impossible world setting)."""
+    validate(cfg.world)
+    a, b = cfg.arm, cfg.baskets
+    _require(cfg.trials > 0, "trials", f"must be a positive count, got {cfg.trials}")
+    _require(cfg.rounds > 0, "rounds", f"must be a positive count, got {cfg.rounds}")
+    _require(cfg.attempts_per_scene > 0, "attempts_per_scene", f"must be a positive count, got {cfg.attempts_per_scene}")
+    _require(cfg.k > 0, "k", f"must be a positive count of candidate pixels, got {cfg.k}")
+    _require(cfg.strategy in ("depth-optimal", "centre"), "strategy",
+             f"unknown strategy '{cfg.strategy}'; allowed: ['depth-optimal', 'centre']")
+    _require(len(cfg.bins) > 0 and all(len(x) == 2 and 0 <= x[0] < x[1] <= 256 for x in cfg.bins), "bins",
+             f"must be [low, high] luminance pairs within 0-256, got {cfg.bins}")
+    _require(len(cfg.patch_half_m) == 2 and min(cfg.patch_half_m) > 0, "patch_half_m",
+             f"must be two positive half sizes, got {cfg.patch_half_m}")
+    _require(0 < a.speed_scale <= 1, "arm.speed_scale", f"must be in (0, 1], got {a.speed_scale}")
+    _require(b.size_m > 0.05 and b.height_m > 0.05, "baskets.size_m", "bins must be larger than 5 cm")
+    _require(0 < b.inside_fraction < 1, "baskets.inside_fraction", f"must be in (0, 1), got {b.inside_fraction}")
+    return cfg
+
+
 def load_sim_config(path: str | Path | None) -> SimConfig:
     """Load and validate a dataset/world config; ``None`` gives the validated defaults."""
     return validate(load_config(SimConfig, path))
@@ -202,3 +222,46 @@ def load_sim_config(path: str | Path | None) -> SimConfig:
 def sim_config_from_dict(data: dict) -> SimConfig:
     """Validated config from an already-parsed mapping (tests, manifests)."""
     return validate(from_dict(SimConfig, data))
+
+
+# --- closed-loop grasp trials (run_sim.py) ---------------------------------------------------------
+@dataclass
+class ArmConfig:
+    standoff_m: float = 0.05  # arm base this far out from the furniture's open edge
+    base_above_surface_m: float = -0.02  # base height relative to the seat/mattress top
+    speed_scale: float = 0.8  # fraction of the controller's joint speed limits
+    approach_height_m: float = 0.12  # pre-grasp hover above the grasp point
+    grasp_depth_m: float = 0.012  # TCP below the seen surface point, so the pads straddle the cloth
+    lift_height_m: float = 0.3  # above the grasp point after the pinch
+    carry_height_m: float = 0.25  # TCP above the surface while moving to a basket
+
+
+@dataclass
+class BasketConfig:
+    size_m: float = 0.2  # square bins
+    height_m: float = 0.3
+    rim_below_base_m: float = 0.03  # bins stand on stands that put their rims just below the arm's base
+    carry_above_rim_m: float = 0.15  # TCP height over the rim while moving over the bin (the cloth hangs below)
+    release_above_rim_m: float = -0.06  # TCP below the rim at release: the gripper dips into the bin
+    inner_radius_m: float = 0.25  # two arcs of bins around the arm, on the side away from the furniture
+    outer_radius_m: float = 0.4  # the arm reaches 0.46 m with the gripper down at its base height
+    inside_fraction: float = 0.5  # success: more than this share of the garment's vertices in its bin
+
+
+@dataclass
+class TrialConfig:
+    world: SimConfig = field(default_factory=SimConfig)  # scene, camera, light, sensor of the trials
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    baskets: BasketConfig = field(default_factory=BasketConfig)
+    # Top-down, the arm reaches grasp points 0.2-0.45 m from its base (the elbow limit and the
+    # 0.466 m wrist reach): garments are dropped on a patch in that band.
+    patch_half_m: list[float] = field(default_factory=lambda: [0.18, 0.08])  # drop patch half sizes: across, inward
+    patch_inset_m: float = 0.26  # patch centre this far into the furniture from its open edge
+    bins: list[list[float]] = field(default_factory=lambda: [[0.0, 40.0], [40.0, 80.0], [80.0, 120.0]])
+    trials: int = 15  # grasp attempts per luminance bin and round (the paper's 15)
+    rounds: int = 3
+    attempts_per_scene: int = 3  # a scene is re-observed and grasped until empty or this many attempts
+    strategy: str = "depth-optimal"
+    k: int = 50  # candidate pixels of the depth-optimal search
+    seed: int = 10_000  # disjoint from dataset seeds by default
+    settle_after_place_s: float = 0.6

@@ -183,20 +183,21 @@ def posture_seeds(point: np.ndarray) -> list[np.ndarray]:
     return seeds
 
 
-def solve_top_down(point: np.ndarray, q_seed: np.ndarray, tolerance_m: float = 0.002,
+def solve_pointing(point: np.ndarray, direction: np.ndarray, q_seed: np.ndarray, tolerance_m: float = 0.002,
                    tolerance_deg: float = 1.0) -> IKSolution:
-    """Joints that put the TCP at ``point`` (base frame) with the gripper pointing straight down.
+    """Joints that put the TCP at ``point`` (base frame) with the gripper axis along ``direction``.
 
-    The jaw's yaw is left free: joint 6 turns the gripper about its own axis, so only
-    five joints are solved for and joint 6 keeps its seed value (the caller may turn it
-    to align the jaw). Among the postures that converge, the one nearest the seed wins.
+    The rotation about the gripper's own axis is left free: joint 6 turns the gripper
+    about it, so only five joints are solved for and joint 6 keeps its seed value. Among
+    the postures that converge, the one nearest the seed wins.
     """
     point = np.asarray(point, dtype=np.float64)
     q_seed = np.asarray(q_seed, dtype=np.float64)
+    down = np.asarray(direction, dtype=np.float64)
+    down = down / np.linalg.norm(down)
     if np.linalg.norm(point - np.array([0, 0, JOINTS[0].xyz[2]])) > REACH_M + TCP_OFFSET_M:
         raise UnreachableError(f"target {np.round(point, 3).tolist()} m is beyond the arm's reach "
                                f"({REACH_M + TCP_OFFSET_M:.2f} m from the shoulder with the gripper)")
-    down = np.array([0.0, 0.0, -1.0])
     q6 = float(np.clip(q_seed[5], -JOINT_LIMITS[5], JOINT_LIMITS[5]))
 
     def residual(q5: np.ndarray) -> np.ndarray:
@@ -228,9 +229,44 @@ def solve_top_down(point: np.ndarray, q_seed: np.ndarray, tolerance_m: float = 0
             if start is q_seed:
                 break  # converged from where the arm is: the smallest motion there is
     if best is None:
-        raise UnreachableError(f"no top-down grasp within the joint limits reaches {np.round(point, 3).tolist()} m "
-                               "in the arm's base frame")
+        raise UnreachableError(f"no grasp along {np.round(down, 2).tolist()} within the joint limits reaches "
+                               f"{np.round(point, 3).tolist()} m in the arm's base frame")
     return best
+
+
+def solve_top_down(point: np.ndarray, q_seed: np.ndarray) -> IKSolution:
+    """Joints for the gripper pointing straight down at ``point`` (base frame)."""
+    try:
+        return solve_pointing(point, np.array([0.0, 0.0, -1.0]), q_seed)
+    except UnreachableError as exc:
+        raise UnreachableError(str(exc).replace("no grasp along [0.0, 0.0, -1.0]", "no top-down grasp")) from None
+
+
+GRASP_TILTS_DEG = (0.0, 20.0, -20.0, 35.0, -35.0, 50.0)  # top-down first; leaning out (+) or in (-) when it cannot reach
+
+
+def grasp_direction(point: np.ndarray, tilt_deg: float) -> np.ndarray:
+    """Gripper axis pointing down, leaning away from the base by ``tilt_deg`` (negative: towards it)."""
+    radial = np.array([point[0], point[1], 0.0])
+    n = np.linalg.norm(radial)
+    radial = radial / n if n > 1e-9 else np.array([1.0, 0.0, 0.0])
+    t = np.deg2rad(tilt_deg)
+    return np.cos(t) * np.array([0.0, 0.0, -1.0]) + np.sin(t) * radial
+
+
+def solve_grasp(point: np.ndarray, q_seed: np.ndarray) -> tuple[IKSolution, np.ndarray]:
+    """The most nearly top-down reachable grasp at ``point``; returns the joints and the gripper axis."""
+    reasons = []
+    for tilt in GRASP_TILTS_DEG:
+        d = grasp_direction(point, tilt)
+        try:
+            return solve_pointing(point, d, q_seed), d
+        except UnreachableError as exc:
+            reasons.append(str(exc))
+            if "beyond the arm's reach" in str(exc):
+                break
+    raise UnreachableError(f"no grasp within {GRASP_TILTS_DEG[-1]:.0f} degrees of top-down reaches "
+                           f"{np.round(point, 3).tolist()} m: {reasons[-1]}")
 
 
 # --- URDF -----------------------------------------------------------------------------------------
@@ -295,7 +331,9 @@ def urdf_text() -> str:
                    f'<child link="finger_{side}"/><origin xyz="0 0 {GRIPPER_PALM_M}" rpy="0 0 0"/>'
                    f'<axis xyz="0 {sign} 0"/><limit lower="0" upper="{FINGER_STROKE_M}" effort="40" velocity="0.1"/>'
                    '</joint>\n')
-    out.append('  <link name="tcp"/>\n  <joint name="tcp_joint" type="fixed"><parent link="link_6"/>'
+    out.append('  <link name="tcp"><inertial><mass value="0.001"/>'
+               '<inertia ixx="1e-7" iyy="1e-7" izz="1e-7" ixy="0" ixz="0" iyz="0"/></inertial></link>\n'
+               '  <joint name="tcp_joint" type="fixed"><parent link="link_6"/>'
                f'<child link="tcp"/><origin xyz="0 0 {TCP_OFFSET_M}" rpy="0 0 0"/></joint>\n</robot>\n')
     return "".join(out)
 

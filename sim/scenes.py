@@ -51,6 +51,14 @@ class SceneLayout:
     surface: WorkSurface
     furniture_bounds: np.ndarray  # (2, 2) world x/y min and max over the furniture, for "fell off" tests
     metadata: dict
+    approach: "Approach"
+
+
+@dataclass
+class Approach:
+    """Where a robot can stand: the middle of the furniture's open edge, and the way into it."""
+    edge_point: np.ndarray  # (3,) world, at the surface height
+    inward: np.ndarray  # (2,) world unit vector pointing into the furniture
 
 
 def _fabric_colour(rng: np.random.Generator, value: tuple[float, float]) -> np.ndarray:
@@ -95,7 +103,8 @@ def _sofa(rng: np.random.Generator) -> tuple[list[Box], np.ndarray, np.ndarray, 
     meta = {"width_m": round(width, 3), "depth_m": round(depth, 3), "seat_height_m": round(seat_top, 3),
             "cushions": cushions, "cover_rgb": np.round(cover, 3).tolist()}
     back_wall = depth / 2 + back_t + rng.uniform(0.05, 0.3)
-    return boxes, surface_centre, half, {**meta, "back_wall_y": back_wall}
+    approach = (np.array([0.0, -depth / 2, seat_top]), np.array([0.0, 1.0]))  # the robot stands in front
+    return boxes, surface_centre, half, {**meta, "back_wall_y": back_wall, "approach": approach}
 
 
 def _bed(rng: np.random.Generator) -> tuple[list[Box], np.ndarray, np.ndarray, dict]:
@@ -124,7 +133,9 @@ def _bed(rng: np.random.Generator) -> tuple[list[Box], np.ndarray, np.ndarray, d
     half = np.array([min(0.6, width / 2 - 0.1), 0.35])
     meta = {"width_m": round(width, 3), "length_m": round(length, 3), "mattress_height_m": round(top, 3),
             "sheet_rgb": np.round(sheet, 3).tolist()}
-    return boxes, surface_centre, half, {**meta, "back_wall_y": head_y + 0.1 + rng.uniform(0.0, 0.2)}
+    approach = (np.array([width / 2, 0.05, top]), np.array([-1.0, 0.0]))  # the robot stands at the bed's side
+    return boxes, surface_centre, half, {**meta, "back_wall_y": head_y + 0.1 + rng.uniform(0.0, 0.2),
+                                         "approach": approach}
 
 
 def sample_layout(scene_type: str, cfg: SceneConfig, rng: np.random.Generator) -> SceneLayout:
@@ -133,6 +144,7 @@ def sample_layout(scene_type: str, cfg: SceneConfig, rng: np.random.Generator) -
         raise ValueError(f"unknown scene type '{scene_type}'; allowed: {list(SCENE_TYPES)}")
     boxes, surface_local, half, meta = (_sofa if scene_type == "sofa" else _bed)(rng)
     back_wall_y = meta.pop("back_wall_y")
+    edge_local, inward_local = meta.pop("approach")
     origin = np.array([*rng.uniform(-cfg.furniture_jitter_m, cfg.furniture_jitter_m, 2), 0.0])
     yaw = float(np.deg2rad(rng.uniform(-cfg.furniture_yaw_jitter_deg, cfg.furniture_yaw_jitter_deg)))
     room: list[Box] = []
@@ -152,7 +164,8 @@ def sample_layout(scene_type: str, cfg: SceneConfig, rng: np.random.Generator) -
         b.name = "room_" + b.name
     layout_boxes = [*boxes, *room]
     meta.update({"origin_m": np.round(origin, 4).tolist(), "yaw_deg": round(float(np.rad2deg(yaw)), 3)})
-    return SceneLayout(scene_type, layout_boxes, origin, yaw, WorkSurface(centre, half, yaw), bounds, meta)
+    approach = Approach(origin + rot @ edge_local, (rot[:2, :2] @ inward_local))
+    return SceneLayout(scene_type, layout_boxes, origin, yaw, WorkSurface(centre, half, yaw), bounds, meta, approach)
 
 
 def build_layout(client, layout: SceneLayout, texture_dir: Path, tag: str) -> dict[int, str]:

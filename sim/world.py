@@ -11,6 +11,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pybullet
@@ -75,12 +76,17 @@ class Capture:
 class World:
     """A PyBullet DIRECT client with the deformable world, reset for every scene."""
 
-    def __init__(self, cfg: SimConfig, workdir: Path | None = None):
+    def __init__(self, cfg: SimConfig, workdir: Path | None = None, gui: bool = False):
         self.cfg = cfg
         self._tmp = None if workdir is not None else tempfile.TemporaryDirectory(prefix="sim_assets_")
         self.workdir = Path(workdir) if workdir is not None else Path(self._tmp.name)
         self.workdir.mkdir(parents=True, exist_ok=True)
-        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        self._mode = pybullet.GUI if gui else pybullet.DIRECT
+        try:
+            self.client = BulletClient(connection_mode=self._mode)
+        except pybullet.error as exc:
+            raise RuntimeError(f"cannot open the PyBullet {'GUI' if gui else 'DIRECT'} client ({exc}); "
+                               "the GUI needs a display") from None
         self._max_speed = 0.0  # fastest vertex speed seen in the last settle, m/s
         self._serial = 0  # asset files are named uniquely: PyBullet caches meshes and textures by file name
 
@@ -100,7 +106,7 @@ class World:
 
     def _reconnect(self) -> None:
         self.client.disconnect()
-        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        self.client = BulletClient(connection_mode=self._mode)
 
     def _reset(self) -> None:
         c = self.client
@@ -113,8 +119,12 @@ class World:
         return f"a{self._serial:06d}"
 
     def build_scene(self, rng: np.random.Generator, scene_type: str | None = None,
-                    categories: list[str] | None = None) -> SceneState:
-        """A settled scene; retries with a new layout when the cloth blows up or slides off."""
+                    categories: list[str] | None = None,
+                    surface_override: Callable[[SceneLayout], SceneLayout] | None = None) -> SceneState:
+        """A settled scene; retries with a new layout when the cloth blows up or slides off.
+
+        ``surface_override`` may move the drop patch (the trials use one the arm can reach).
+        """
         sc = self.cfg.scene
         last_reason = ""
         settle_wall = 0.0  # over every layout tried, failed ones included
@@ -125,6 +135,8 @@ class World:
             sc.categories, size=int(rng.integers(sc.garments_min, sc.garments_max + 1)))]
         for attempt in range(1, sc.setup_retries + 2):
             layout = sample_layout(st, sc, rng)
+            if surface_override is not None:
+                layout = surface_override(layout)
             if attempt > 1:
                 self._reconnect()  # an exploded cloth can leave the engine in a state that hangs the next load
             self._reset()

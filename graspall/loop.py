@@ -1,0 +1,121 @@
+"""The grasp loop: observe, segment, choose a grasp point, pick, place into the predicted class's basket, repeat.
+
+It drives any ``graspall.hal.Robot`` (the simulated arm or the real one over the bridge)
+and any segmenter (the simulator's oracle now, the trained GraspALL model later). It does
+not judge success: the world (sim) or an operator (real) does, through ``on_attempt``.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from graspall.grasp import STRATEGIES, NoGraspError, choose, deproject
+from graspall.hal import Observation, Robot
+from graspall.imaging import luminance
+
+
+class Segmenter(Protocol):
+    def segment(self, observation: Observation) -> np.ndarray:
+        """(H, W) uint8 class ids, 0 = background, 1..K the loop's class names."""
+
+
+@dataclass
+class Attempt:
+    """One grasp attempt as the loop saw it."""
+    index: int
+    luminance: float  # of the observed frame
+    class_id: int | None = None  # predicted class of the chosen region
+    basket: str | None = None
+    pixel: tuple[int, int] | None = None  # (u, v)
+    point_base: list[float] | None = None  # metres, arm base frame
+    holding: bool = False
+    placed: bool = False
+    reason: str = ""  # why the attempt stopped short, if it did
+    seconds: dict[str, float] = field(default_factory=dict)
+    observation: Observation | None = field(default=None, repr=False)
+    mask: np.ndarray | None = field(default=None, repr=False)
+
+    def record(self) -> dict:
+        """JSON-ready fields (no arrays)."""
+        d = asdict(self)
+        d.pop("observation")
+        d.pop("mask")
+        return d
+
+
+def workspace_mask(obs: Observation, workspace: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+    """(H, W) bool: pixels whose deprojected point lies inside the robot's workspace box."""
+    valid = obs.depth > 0
+    if workspace is None:
+        return valid
+    h, w = obs.depth.shape
+    K = obs.intrinsics
+    u, v = np.meshgrid(np.arange(w), np.arange(h))
+    z = obs.depth
+    pts = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=-1)
+    base = pts @ obs.T_base_cam[:3, :3].T + obs.T_base_cam[:3, 3]
+    lo, hi = workspace
+    return valid & np.all((base >= lo) & (base <= hi), axis=-1)
+
+
+class GraspLoop:
+    def __init__(self, robot: Robot, segmenter: Segmenter, class_names: list[str], strategy: str = "depth-optimal",
+                 k: int = 50, max_attempts: int = 3, approach_height_m: float = 0.12):
+        if strategy not in STRATEGIES:
+            raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")
+        missing = [c for c in class_names if c not in robot.baskets]
+        if missing:
+            raise ValueError(f"no basket for classes {missing}; the robot has {robot.baskets}")
+        self.robot, self.segmenter, self.class_names = robot, segmenter, list(class_names)
+        self.strategy, self.k, self.max_attempts = strategy, k, max_attempts
+        self.approach_height_m = approach_height_m
+
+    def attempt(self, index: int = 0) -> Attempt | None:
+        """One attempt; ``None`` when the segmentation shows nothing left to grasp."""
+        t0 = time.perf_counter()
+        obs = self.robot.observe()
+        t1 = time.perf_counter()
+        mask = self.segmenter.segment(obs)
+        if mask.shape != obs.depth.shape:
+            raise ValueError(f"segmenter returned a {mask.shape} mask for a {obs.depth.shape} frame")
+        mask = np.where(workspace_mask(obs, self.robot.workspace), mask, 0).astype(np.uint8)
+        t2 = time.perf_counter()
+        a = Attempt(index, luminance(obs.rgb), observation=obs, mask=mask)
+        try:
+            g = choose(self.strategy, mask, obs.depth, self.k)
+        except NoGraspError:
+            return None
+        a.class_id, a.pixel = g.class_id, (g.u, g.v)
+        a.basket = self.class_names[g.class_id - 1]
+        depth = float(obs.depth[g.v, g.u])
+        if depth <= 0:  # the centre strategy may land on a pixel without depth
+            a.reason = "no depth at the chosen pixel"
+            a.seconds = {"observe": t1 - t0, "perception": t2 - t1}
+            return a
+        a.point_base = deproject(g.u, g.v, depth, obs.intrinsics, obs.T_base_cam).tolist()
+        t3 = time.perf_counter()
+        pick = self.robot.pick(np.array(a.point_base), self.approach_height_m)
+        a.holding = pick.holding
+        if pick.holding:
+            place = self.robot.place(a.basket)
+            a.placed, a.reason = place.released, place.reason
+        else:
+            a.reason = pick.reason
+        self.robot.home()
+        a.seconds = {"observe": t1 - t0, "perception": t2 - t1, "choose": t3 - t2, "act": time.perf_counter() - t3}
+        return a
+
+    def run(self, on_attempt: Callable[[Attempt], None] | None = None, max_attempts: int | None = None) -> list[Attempt]:
+        """Attempt until nothing is left to grasp or the budget is spent."""
+        out = []
+        for i in range(self.max_attempts if max_attempts is None else max_attempts):
+            a = self.attempt(i)
+            if a is None:
+                break
+            if on_attempt is not None:
+                on_attempt(a)
+            out.append(a)
+        return out

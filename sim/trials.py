@@ -1,0 +1,142 @@
+"""The trial world: a settled scene with the arm beside the furniture, baskets behind it, and the judge.
+
+Garments are dropped on a patch of the seat or mattress next to the furniture's open
+edge, where the arm can reach them top-down; the overhead camera looks at that patch.
+Success judging sits here, with the trial logic, not in the arm: a trial succeeds when
+the garment that was lifted is of the basket's category and most of its vertices rest
+inside that basket.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from sim.baskets import Basket, basket_layout, build_basket
+from sim.config import TrialConfig
+from sim.robot import SimArm
+from sim.scenes import SceneLayout, WorkSurface
+from sim.world import Garment, SceneState, World
+
+if TYPE_CHECKING:
+    from sim.lighting import IlluminationSetting
+
+BASKET_COLOURS = [(0.75, 0.55, 0.3), (0.3, 0.5, 0.75), (0.55, 0.7, 0.35), (0.7, 0.35, 0.35), (0.6, 0.45, 0.7),
+                  (0.8, 0.7, 0.3), (0.35, 0.65, 0.65), (0.5, 0.5, 0.5), (0.75, 0.45, 0.6)]
+
+
+@dataclass
+class Outcome:
+    success: bool
+    reason: str
+    garment_category: str | None
+    inside_fraction: float
+
+
+class TrialWorld:
+    """A ``World`` whose scenes include the arm and the baskets."""
+
+    def __init__(self, cfg: TrialConfig, gui: bool = False):
+        self.cfg = cfg
+        self.world = World(cfg.world, gui=gui)
+        self.state: SceneState | None = None
+        self.arm: SimArm | None = None
+        self.baskets: list[Basket] = []
+        self.placed: set[int] = set()  # cloth bodies that have been put in a basket
+
+    @property
+    def client(self):
+        return self.world.client
+
+    def close(self) -> None:
+        self.world.close()
+
+    def _reachable_patch(self, layout: SceneLayout) -> SceneLayout:
+        ap = layout.approach
+        centre_xy = ap.edge_point[:2] + ap.inward * self.cfg.patch_inset_m
+        yaw = float(np.arctan2(ap.inward[1], ap.inward[0]))
+        surface = WorkSurface(np.array([*centre_xy, layout.surface.centre[2]]),
+                              np.array(self.cfg.patch_half_m)[::-1], yaw)  # x of the patch runs inward
+        return replace(layout, surface=surface)
+
+    def new_scene(self, rng: np.random.Generator, scene_type: str | None = None,
+                  categories: list[str] | None = None) -> SceneState:
+        """Settle a new scene on the reachable patch, then stand the arm and the baskets beside it."""
+        self.state = self.world.build_scene(rng, scene_type, categories, surface_override=self._reachable_patch)
+        self.placed = set()
+        ap, a = self.state.layout.approach, self.cfg.arm
+        base_xy = ap.edge_point[:2] - ap.inward * a.standoff_m
+        base_z = self.state.layout.surface.centre[2] + a.base_above_surface_m
+        yaw = float(np.arctan2(ap.inward[1], ap.inward[0]))
+        c = self.client
+        pedestal = c.createMultiBody(0, c.createCollisionShape(c.GEOM_BOX, halfExtents=[0.08, 0.08, base_z / 2]),
+                                     c.createVisualShape(c.GEOM_BOX, halfExtents=[0.08, 0.08, base_z / 2],
+                                                         rgbaColor=[0.3, 0.3, 0.32, 1]),
+                                     basePosition=[*base_xy, base_z / 2])
+        self.arm = SimArm(c, self.world.workdir, np.array([*base_xy, base_z]), yaw, a.speed_scale)
+        self.baskets = basket_layout(list(self.cfg.world.scene.categories), self.arm.T_world_base, self.cfg.baskets)
+        self.basket_bodies = [build_basket(c, b, BASKET_COLOURS[i % len(BASKET_COLOURS)])
+                              for i, b in enumerate(self.baskets)]
+        for g in self.state.garments:
+            self.arm.ignore_collisions_with(g.body)
+        self.fixtures = {pedestal, *self.basket_bodies}
+        return self.state
+
+    def step(self) -> None:
+        self.client.stepSimulation()
+
+    def settle(self, seconds: float) -> None:
+        for _ in range(int(round(seconds / self.cfg.world.scene.physics_dt))):
+            self.client.stepSimulation()
+
+    def garment(self, body: int) -> Garment:
+        return next(g for g in self.state.garments if g.body == body)
+
+    def basket(self, name: str) -> Basket:
+        return next(b for b in self.baskets if b.name == name)
+
+    def remaining(self) -> list[Garment]:
+        """Garments not yet in a basket."""
+        return [g for g in self.state.garments if g.body not in self.placed]
+
+    def judge(self, lifted_body: int | None, basket_name: str | None) -> Outcome:
+        """Did the lifted garment land in its own basket? Decided from the cloth's vertices."""
+        if lifted_body is None:
+            return Outcome(False, "nothing was lifted", None, 0.0)
+        g = self.garment(lifted_body)
+        if basket_name is None:
+            return Outcome(False, "not placed", g.category, 0.0)
+        inside = float(self.basket(basket_name).inside(g.vertices(self.client)).mean())
+        own = self.basket(g.category)
+        if basket_name != g.category:
+            return Outcome(False, f"a {g.category} was put in the {basket_name} basket", g.category, inside)
+        if inside <= self.cfg.baskets.inside_fraction:
+            where = float(own.inside(g.vertices(self.client)).mean())
+            return Outcome(False, f"only {where:.0%} of the {g.category} landed in its basket", g.category, where)
+        self.placed.add(lifted_body)
+        return Outcome(True, "", g.category, inside)
+
+
+def light_for_bin(tw: TrialWorld, low: float, high: float, rng: np.random.Generator,
+                  tries: int = 4) -> tuple["IlluminationSetting", float]:
+    """A light setting whose frame of the current scene falls in the luminance bin [low, high).
+
+    Ladders are sampled and rendered (as the dataset is) until one image lands in the bin;
+    the setting nearest the bin's middle wins. If none does, the nearest is returned and
+    its real luminance decides which bin the attempt counts in.
+    """
+    from sim.lighting import degrade, render_group, sample_ladder
+    best, best_gap = None, np.inf
+    mid = 0.5 * (low + high)
+    for _ in range(tries):
+        ladder = sample_ladder(tw.cfg.world.lighting, rng)
+        radiance, _ = render_group(tw.client, tw.state.camera, ladder)
+        for setting, r in zip(ladder, radiance):
+            lum = degrade(r, tw.cfg.world.sensor, rng).luminance
+            gap = abs(lum - mid) if low <= lum < high else abs(lum - mid) + 1000.0
+            if gap < best_gap:
+                best, best_gap, best_lum = setting, gap, lum
+        if best_gap < 1000.0:
+            break
+    return best, best_lum

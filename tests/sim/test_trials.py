@@ -1,0 +1,122 @@
+"""Grasping and placing physically: a pick on a garment lifts it, a pick on bare furniture lifts nothing,
+the wrong basket scores a failure, an unreachable grasp is a failed attempt; the loop and run_sim's checks."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from graspall.grasp import deproject, depth_optimal
+from graspall.loop import GraspLoop
+from sim.backend import OracleSegmenter, SimRobot
+from sim.config import TrialConfig, validate_trials
+from sim.lighting import sample_ladder
+from sim.trials import TrialWorld
+
+
+def _cfg() -> TrialConfig:
+    cfg = TrialConfig()
+    cfg.world.camera.size = 128
+    cfg.world.scene.settle_max_s = 1.0
+    cfg.world.scene.fold_probability = 0.0
+    cfg.world.scene.max_tilt_deg = 10.0
+    return validate_trials(cfg)
+
+
+@pytest.fixture(scope="module")
+def tw():
+    t = TrialWorld(_cfg())
+    yield t
+    t.close()
+
+
+def _robot(tw, seed: int, categories: list[str], scene_type: str = "sofa") -> SimRobot:
+    rng = np.random.default_rng(seed)
+    tw.new_scene(rng, scene_type=scene_type, categories=categories)
+    robot = SimRobot(tw, rng)
+    robot.set_light(sample_ladder(tw.cfg.world.lighting, rng)[0])
+    return robot
+
+
+def _oracle_point(robot: SimRobot):
+    obs = robot.observe()
+    g = depth_optimal(robot.oracle_mask(), obs.depth, 50)
+    return g, deproject(g.u, g.v, obs.depth[g.v, g.u], obs.intrinsics, obs.T_base_cam)
+
+
+def test_pick_at_the_oracle_point_lifts_the_garment_and_its_basket_takes_it(tw):
+    robot = _robot(tw, 1, ["sock"])
+    sock = tw.state.garments[0]
+    z0 = sock.vertices(tw.client)[:, 2].mean()
+    g, point = _oracle_point(robot)
+    result = robot.pick(point)
+    assert result.holding, result.reason
+    assert robot.last_lifted == sock.body
+    assert sock.vertices(tw.client)[:, 2].mean() > z0 + 0.1, "the sock did not come up with the gripper"
+    robot.place("sock")
+    outcome = tw.judge(robot.last_lifted, "sock")
+    assert outcome.success, outcome.reason
+    assert outcome.inside_fraction > 0.5
+
+
+def test_pick_on_bare_furniture_lifts_nothing(tw):
+    robot = _robot(tw, 2, ["sock"])
+    obs = robot.observe()
+    mask = robot.oracle_mask()
+    v, u = np.nonzero(mask)
+    cv, cu = int(v.mean()), int(u.mean())
+    ys, xs = np.nonzero(mask == 0)
+    # A bare patch pixel near the sock but well clear of it (>= 12 px from any garment pixel).
+    from scipy.ndimage import distance_transform_edt
+    clear = distance_transform_edt(mask == 0) >= 12
+    cand = [(abs(y - cv) + abs(x - cu), y, x) for y, x in zip(ys, xs) if clear[y, x]]
+    _, y, x = min(cand)
+    point = deproject(x, y, obs.depth[y, x], obs.intrinsics, obs.T_base_cam)
+    z0 = tw.state.garments[0].vertices(tw.client)[:, 2].mean()
+    result = robot.pick(point)
+    assert not result.holding and result.reason == "nothing between the fingers"
+    assert abs(tw.state.garments[0].vertices(tw.client)[:, 2].mean() - z0) < 0.02
+    assert not tw.judge(robot.last_lifted, "sock").success
+
+
+def test_placing_in_the_wrong_basket_is_a_failure(tw):
+    robot = _robot(tw, 1, ["sock"])
+    _, point = _oracle_point(robot)
+    assert robot.pick(point).holding
+    robot.place("hat")
+    outcome = tw.judge(robot.last_lifted, "hat")
+    assert not outcome.success and "a sock was put in the hat basket" in outcome.reason
+
+
+def test_unreachable_grasp_is_a_failed_attempt_not_a_crash(tw):
+    robot = _robot(tw, 3, ["sock"])
+    result = robot.pick(np.array([1.5, 0.0, 0.0]))
+    assert not result.holding and result.reason.startswith("unreachable")
+
+
+def test_unknown_basket_is_refused(tw):
+    from graspall.hal import UnknownBasketError
+    robot = _robot(tw, 3, ["sock"])
+    with pytest.raises(UnknownBasketError, match="no basket named 'cape'"):
+        robot.place("cape")
+
+
+def test_grasp_loop_with_the_oracle_clears_a_scene(tw):
+    robot = _robot(tw, 1, ["sock"])
+    loop = GraspLoop(robot, OracleSegmenter(robot), list(tw.cfg.world.scene.categories), max_attempts=3)
+    outcomes = []
+    attempts = loop.run(lambda a: outcomes.append(tw.judge(robot.last_lifted if a.holding else None,
+                                                           a.basket if a.placed else None)))
+    assert attempts and attempts[0].basket == "sock" and outcomes[0].success
+    assert len(attempts) == 1, "once the sock is in its basket nothing is left to grasp"
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--strategy", "random"], "strategy"),
+    (["--trials", "0"], "trials"),
+    (["--perception", "/no/such/checkpoint.pt"], "does not exist"),
+])
+def test_run_sim_refuses_bad_input_before_running(args, message, capsys, tmp_path):
+    import run_sim
+    assert run_sim.main(args + ["--out", str(tmp_path / "out")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
