@@ -106,7 +106,15 @@ class SimRobot(Robot):
             self.timing["planning_s"] += time.perf_counter() - t0
             arm.open_gripper(self._step)  # it cannot be carried forever: it drops where it is
             return PlaceResult(False, basket, f"basket unreachable: {exc}")
+        # Carry high over the arm's own base first, so the hanging cloth clears the bins' rims.
+        heading = over[:2] / max(np.linalg.norm(over[:2]), 1e-9)
+        try:
+            q_via = solve_top_down(np.array([*(0.22 * heading), self.tw.cfg.arm.carry_height_m]), arm.q).q
+        except UnreachableError:
+            q_via = None
         self.timing["planning_s"] += time.perf_counter() - t0
+        if q_via is not None:
+            self._move(q_via)
         self._move(q_over)
         self._move(q_into)
         arm.open_gripper(self._step)
@@ -167,9 +175,16 @@ class SimRobot(Robot):
         self.timing["physics_s"] += time.perf_counter() - t0
 
     def _move(self, q: np.ndarray) -> list[list[float]]:
+        """Follow the joint path; the cloth is stepped along only while the gripper holds some.
+
+        The arm does not collide with cloth (reference facts), so while nothing is held the
+        resting garments cannot be affected by the motion and stepping them would only burn
+        time; the path is still timed and recorded as the controller would run it.
+        """
         if self._stopped:
             raise StoppedError("the robot was stopped; call home() to resume")
-        return self.tw.arm.move_joints(q, self._step, self.tw.cfg.world.scene.physics_dt)
+        step = self._step if not self.tw.arm.pinch.empty else (lambda: None)
+        return self.tw.arm.move_joints(q, step, self.tw.cfg.world.scene.physics_dt)
 
 
 class OracleSegmenter:

@@ -228,21 +228,21 @@ def sim_config_from_dict(data: dict) -> SimConfig:
 @dataclass
 class ArmConfig:
     standoff_m: float = 0.05  # arm base this far out from the furniture's open edge
-    base_above_surface_m: float = -0.02  # base height relative to the seat/mattress top
+    base_above_surface_m: float = 0.1  # base this far above the seat/mattress top: room to lift cloth clear
     speed_scale: float = 0.8  # fraction of the controller's joint speed limits
     approach_height_m: float = 0.12  # pre-grasp hover above the grasp point
     grasp_depth_m: float = 0.012  # TCP below the seen surface point, so the pads straddle the cloth
-    lift_height_m: float = 0.3  # above the grasp point after the pinch
-    carry_height_m: float = 0.25  # TCP above the surface while moving to a basket
+    lift_height_m: float = 0.4  # above the grasp point after the pinch
+    carry_height_m: float = 0.32  # TCP above the arm's base while swinging over it to a basket
 
 
 @dataclass
 class BasketConfig:
     size_m: float = 0.2  # square bins
     height_m: float = 0.3
-    rim_below_base_m: float = 0.03  # bins stand on stands that put their rims just below the arm's base
-    carry_above_rim_m: float = 0.15  # TCP height over the rim while moving over the bin (the cloth hangs below)
-    release_above_rim_m: float = -0.06  # TCP below the rim at release: the gripper dips into the bin
+    rim_below_base_m: float = 0.25  # bins stand on stands that put their rims just below the arm's base
+    carry_above_rim_m: float = 0.4  # TCP height over the rim while moving over the bin (the cloth hangs below)
+    release_above_rim_m: float = 0.05  # TCP above the rim at release
     inner_radius_m: float = 0.25  # two arcs of bins around the arm, on the side away from the furniture
     outer_radius_m: float = 0.4  # the arm reaches 0.46 m with the gripper down at its base height
     inside_fraction: float = 0.5  # success: more than this share of the garment's vertices in its bin

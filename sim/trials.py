@@ -80,6 +80,8 @@ class TrialWorld:
                               for i, b in enumerate(self.baskets)]
         for g in self.state.garments:
             self.arm.ignore_collisions_with(g.body)
+            # The pedestal is part of the robot: robot-cloth contact is off for all of it, as for the arm.
+            c.setCollisionFilterPair(pedestal, g.body, -1, -1, 0)
         self.fixtures = {pedestal, *self.basket_bodies}
         return self.state
 

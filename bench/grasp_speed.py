@@ -1,0 +1,55 @@
+"""Wall time per closed-loop grasp attempt and where it goes: physics, rendering, perception, planning.
+
+``python -m bench.grasp_speed [--config configs/sim_trials.yaml] [--trials 4]`` runs one
+round of oracle trials on one core and prints and saves (bench/results/grasp_speed.json)
+the median attempt time and the split. Scene setup (settling, choosing the light) is
+reported separately: it is per scene, not per attempt.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from graspall.config import load_config
+from graspall.dataset import atomic_write_json
+from run_sim import run_trials
+from sim.config import TrialConfig, validate_trials
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.grasp_speed", description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="configs/sim_trials.yaml")
+    ap.add_argument("--trials", type=int, default=4, help="attempts per luminance bin (one round)")
+    ap.add_argument("--seed", type=int, default=20_000)
+    ap.add_argument("--out", default="bench/results/grasp_speed.json")
+    args = ap.parse_args(argv)
+    cfg = load_config(TrialConfig, args.config)
+    cfg.trials, cfg.rounds, cfg.seed = args.trials, 1, args.seed
+    validate_trials(cfg)
+    t0 = time.perf_counter()
+    rows = run_trials(cfg)
+    wall = time.perf_counter() - t0
+    per_attempt = [sum(r["seconds"].values()) for r in rows]
+    split = {k: float(np.median([r["robot_seconds"][k] for r in rows])) for k in ("physics_s", "render_s", "planning_s")}
+    split["perception_s"] = float(np.median([r["seconds"]["perception"] for r in rows]))
+    result = {
+        "config": args.config, "image_size": cfg.world.camera.size, "attempts": len(rows),
+        "attempt_seconds_median": round(float(np.median(per_attempt)), 3),
+        "attempt_seconds_p90": round(float(np.percentile(per_attempt, 90)), 3),
+        "median_split_seconds": {k.removesuffix("_s"): round(v, 3) for k, v in split.items()},
+        "wall_s_including_scene_setup": round(wall, 1),
+        "scene_setup_seconds_per_attempt": round((wall - sum(per_attempt)) / max(len(rows), 1), 3),
+        "success_rate": round(float(np.mean([r["success"] for r in rows])), 3),
+    }
+    print(json.dumps(result, indent=1))
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(Path(args.out), result)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
