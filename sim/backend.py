@@ -43,11 +43,13 @@ class SimRobot(Robot):
         for sx in (-1, 1):
             for sy in (-1, 1):
                 c, sn = np.cos(s.yaw), np.sin(s.yaw)
-                local = np.array([sx * (s.half_size[0] + 0.25), sy * (s.half_size[1] + 0.25)])
+                # The drop patch grown by 0.2 m (garments spread beyond it), but never back over the arm.
+                local = np.array([sx * (s.half_size[0] + 0.2), sy * (s.half_size[1] + 0.2)])
                 xy = s.centre[:2] + np.array([c * local[0] - sn * local[1], sn * local[0] + c * local[1]])
                 corners.append(self._to_base(np.array([*xy, s.centre[2]])))
         corners = np.array(corners)
         lo, hi = corners.min(axis=0), corners.max(axis=0)
+        lo[0] = max(lo[0], 0.12)  # base x points into the furniture: nothing behind the arm's front
         lo[2], hi[2] = lo[2] - 0.1, hi[2] + 0.4  # from just below the surface to well above it
         return lo, hi
 

@@ -21,7 +21,8 @@ from sim.rm65b import (FINGER_LENGTH_M, FINGER_STROKE_M, JOINT_LIMITS, MAX_SPEED
 
 FINGER_WIDTH_M = 0.02  # pad width across the jaw (the URDF finger box's x size)
 PINCH_MARGIN_M = 0.012  # cloth within this of a pad counts as between the fingers (collision margin, cloth thickness)
-HOME_Q = np.deg2rad([0.0, -20.0, -80.0, 0.0, -80.0, 0.0])  # folded up, gripper down, out of the camera's way
+# Folded up and turned to face the bins (away from the furniture), so it does not hide the garments.
+HOME_Q = np.deg2rad([175.0, -20.0, -80.0, 0.0, -80.0, 0.0])
 
 
 @dataclass

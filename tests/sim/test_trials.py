@@ -68,9 +68,14 @@ def test_pick_on_bare_furniture_lifts_nothing(tw):
     # A bare patch pixel near the sock but well clear of it (>= 12 px from any garment pixel).
     from scipy.ndimage import distance_transform_edt
     clear = distance_transform_edt(mask == 0) >= 12
-    cand = [(abs(y - cv) + abs(x - cu), y, x) for y, x in zip(ys, xs) if clear[y, x]]
-    _, y, x = min(cand)
-    point = deproject(x, y, obs.depth[y, x], obs.intrinsics, obs.T_base_cam)
+    cand = []
+    for y, x in zip(ys, xs):
+        if clear[y, x]:
+            p = deproject(x, y, obs.depth[y, x], obs.intrinsics, obs.T_base_cam)
+            if 0.25 <= np.linalg.norm(p[:2]) <= 0.38:  # well inside the arm's top-down reach
+                cand.append((abs(y - cv) + abs(x - cu), p))
+    assert cand, "no bare, reachable furniture pixel near the sock"
+    point = min(cand, key=lambda c: c[0])[1]
     z0 = tw.state.garments[0].vertices(tw.client)[:, 2].mean()
     result = robot.pick(point)
     assert not result.holding and result.reason == "nothing between the fingers"
