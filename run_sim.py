@@ -193,6 +193,8 @@ def main(argv: list[str] | None = None) -> int:
             if getattr(args, key) is not None:
                 setattr(cfg, key, getattr(args, key))
         validate_trials(cfg)
+        from sim.trials import preflight
+        preflight(cfg)
         if args.perception != "oracle":
             if not Path(args.perception).is_file():
                 raise ConfigError(f"--perception: checkpoint {args.perception} does not exist "

@@ -142,3 +142,37 @@ def light_for_bin(tw: TrialWorld, low: float, high: float, rng: np.random.Genera
         if best_gap < 1000.0:
             break
     return best, best_lum
+
+
+def preflight(cfg: TrialConfig) -> None:
+    """Refuse, before any scene is built, a layout whose baskets or drop patch the arm cannot reach.
+
+    Checked in the arm's base frame, where the layout is defined: every basket's carry and
+    release points, and the corners of the drop patch at the surface height.
+    """
+    from graspall.config import ConfigError
+    from sim.baskets import basket_layout
+    from sim.robot import HOME_Q
+    from sim.rm65b import UnreachableError, solve_grasp, solve_top_down
+    a, b = cfg.arm, cfg.baskets
+    base = np.eye(4)
+    base[2, 3] = 1.0  # any height: only the rim's offset below the base matters
+    for bin_ in basket_layout(list(cfg.world.scene.categories), base, b):
+        for name, above in (("carry", b.carry_above_rim_m), ("release", b.release_above_rim_m)):
+            p = bin_.release_point(above) - base[:3, 3]
+            try:
+                solve_top_down(p, HOME_Q)
+            except UnreachableError as exc:
+                raise ConfigError(f"baskets: the {bin_.name} basket's {name} point {np.round(p, 3).tolist()} m "
+                                  f"(base frame) is out of the arm's reach; bring baskets.inner_radius_m / "
+                                  f"outer_radius_m or rim_below_base_m closer ({exc})") from None
+    near = a.standoff_m + cfg.patch_inset_m - cfg.patch_half_m[1]
+    far = a.standoff_m + cfg.patch_inset_m + cfg.patch_half_m[1]
+    for x in (near, far):
+        for y in (-cfg.patch_half_m[0], cfg.patch_half_m[0]):
+            p = np.array([x, y, -a.base_above_surface_m])
+            try:
+                solve_grasp(p, HOME_Q)
+            except UnreachableError:
+                raise ConfigError(f"patch_half_m / patch_inset_m: the drop patch corner {np.round(p, 3).tolist()} m "
+                                  "(base frame) is out of the arm's reach; garments there could never be grasped") from None

@@ -115,6 +115,18 @@ def test_grasp_loop_with_the_oracle_clears_a_scene(tw):
     assert len(attempts) == 1, "once the sock is in its basket nothing is left to grasp"
 
 
+def test_unreachable_baskets_or_patch_are_refused_before_running(tmp_path, capsys):
+    import run_sim
+    bad = tmp_path / "far.yaml"
+    bad.write_text("baskets:\n  outer_radius_m: 0.8\n")
+    assert run_sim.main(["--config", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "out of the arm's reach" in capsys.readouterr().err
+    bad.write_text("patch_inset_m: 0.7\n")
+    assert run_sim.main(["--config", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "drop patch corner" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize("args,message", [
     (["--strategy", "random"], "strategy"),
     (["--trials", "0"], "trials"),
