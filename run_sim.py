@@ -9,8 +9,6 @@ plot under ``--out``.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import sys
 import time
 from pathlib import Path

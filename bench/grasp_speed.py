@@ -8,14 +8,12 @@ reported separately: it is per scene, not per attempt.
 from __future__ import annotations
 
 import argparse
-import json
 import time
-from pathlib import Path
 
 import numpy as np
 
 from graspall.config import load_config
-from graspall.dataset import atomic_write_json
+from bench.report import report
 from run_sim import run_trials
 from sim.config import TrialConfig, validate_trials
 
@@ -45,9 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         "scene_setup_seconds_per_attempt": round((wall - sum(per_attempt)) / max(len(rows), 1), 3),
         "success_rate": round(float(np.mean([r["success"] for r in rows])), 3),
     }
-    print(json.dumps(result, indent=1))
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(Path(args.out), result)
+    report(result, args.out)
     return 0
 
 

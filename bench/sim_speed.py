@@ -8,15 +8,13 @@ building, rendering (with the sensor model) and writing.
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from graspall.dataset import atomic_write_json
+from bench.report import report
 from sim.config import load_sim_config
 from sim.generate import generate
 
@@ -46,11 +44,8 @@ def main(argv: list[str] | None = None) -> int:
         "seconds_per_scene": {k.removesuffix("_s"): round(v / len(t), 3) for k, v in parts.items()},
         "share_of_time": {k.removesuffix("_s"): round(v / sum(parts.values()), 3) for k, v in parts.items()},
         "settle_seconds_per_scene_median": round(float(np.median([r["settle_s"] for r in t])), 3),
-        "machine": {"processor": platform.processor() or platform.machine(), "python": platform.python_version()},
     }
-    print(json.dumps(result, indent=1))
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(Path(args.out), result)
+    report(result, args.out)
     return 0
 
 

@@ -70,7 +70,7 @@ class SimRobot(Robot):
 
     def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
         self._check_running()
-        arm, a = self.tw.arm, self.tw.cfg.arm
+        arm = self.tw.arm
         self.last_lifted = None
         t0 = time.perf_counter()
         plan = self._plan_pick(point_base, approach_height_m)

@@ -14,9 +14,8 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-import pybullet
 
-from sim.rm65b import (FINGER_LENGTH_M, FINGER_STROKE_M, JOINT_LIMITS, MAX_SPEED, TCP_OFFSET_M, forward_kinematics,
+from sim.rm65b import (FINGER_LENGTH_M, FINGER_STROKE_M, JOINT_LIMITS, MAX_SPEED, forward_kinematics,
                        write_urdf)
 
 FINGER_WIDTH_M = 0.02  # pad width across the jaw (the URDF finger box's x size)

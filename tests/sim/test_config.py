@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from graspall.config import ConfigError
-from sim.config import SimConfig, load_sim_config, sim_config_from_dict
+from sim.config import load_sim_config, sim_config_from_dict
 from sim.generate import main as generate_main
 
 
