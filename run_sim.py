@@ -126,6 +126,7 @@ def summarise(rows: list[dict], cfg: TrialConfig) -> dict:
         if not x["success"]:
             key = x["reason"].split(":")[0] if x["reason"] else "unknown"
             key = "only part landed in its basket" if key.startswith("only ") else key
+            key = "the pinch lifted another garment (wrong basket)" if " was put in the " in key else key
             reasons[key] = reasons.get(key, 0) + 1
     secs = [sum(x["seconds"].values()) for x in rows]
     return {"attempts": len(rows), "success_rate": round(float(np.mean([x["success"] for x in rows])), 4) if rows else None,
