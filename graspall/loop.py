@@ -46,24 +46,30 @@ class Attempt:
         return d
 
 
-def workspace_mask(obs: Observation, workspace: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
-    """(H, W) bool: pixels whose deprojected point lies inside the robot's workspace box."""
-    valid = obs.depth > 0
-    if workspace is None:
-        return valid
+def base_points(obs: Observation) -> np.ndarray:
+    """(H, W, 3) arm-base-frame point of every pixel (meaningless where depth is 0)."""
     h, w = obs.depth.shape
     K = obs.intrinsics
     u, v = np.meshgrid(np.arange(w), np.arange(h))
     z = obs.depth
     pts = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=-1)
-    base = pts @ obs.T_base_cam[:3, :3].T + obs.T_base_cam[:3, 3]
+    return pts @ obs.T_base_cam[:3, :3].T + obs.T_base_cam[:3, 3]
+
+
+def workspace_mask(obs: Observation, workspace: tuple[np.ndarray, np.ndarray] | None,
+                   points: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) bool: pixels whose deprojected point lies inside the robot's workspace box."""
+    valid = obs.depth > 0
+    if workspace is None:
+        return valid
+    base = base_points(obs) if points is None else points
     lo, hi = workspace
     return valid & np.all((base >= lo) & (base <= hi), axis=-1)
 
 
 class GraspLoop:
     def __init__(self, robot: Robot, segmenter: Segmenter, class_names: list[str], strategy: str = "depth-optimal",
-                 k: int = 50, max_attempts: int = 3, approach_height_m: float = 0.12):
+                 k: int = 50, max_attempts: int = 3, approach_height_m: float = 0.12, retry_exclusion_m: float = 0.05):
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")
         missing = [c for c in class_names if c not in robot.baskets]
@@ -72,6 +78,10 @@ class GraspLoop:
         self.robot, self.segmenter, self.class_names = robot, segmenter, list(class_names)
         self.strategy, self.k, self.max_attempts = strategy, k, max_attempts
         self.approach_height_m = approach_height_m
+        # A pick that came up empty or could not be reached leaves the scene as it was; asking
+        # for the same point again would fail the same way, so its surroundings are skipped.
+        self.retry_exclusion_m = retry_exclusion_m
+        self._failed_points: list[np.ndarray] = []
 
     def attempt(self, index: int = 0) -> Attempt | None:
         """One attempt; ``None`` when the segmentation shows nothing left to grasp."""
@@ -81,7 +91,11 @@ class GraspLoop:
         mask = self.segmenter.segment(obs)
         if mask.shape != obs.depth.shape:
             raise ValueError(f"segmenter returned a {mask.shape} mask for a {obs.depth.shape} frame")
-        mask = np.where(workspace_mask(obs, self.robot.workspace), mask, 0).astype(np.uint8)
+        points = base_points(obs)
+        keep = workspace_mask(obs, self.robot.workspace, points)
+        for p in self._failed_points:
+            keep &= np.linalg.norm(points - p, axis=-1) > self.retry_exclusion_m
+        mask = np.where(keep, mask, 0).astype(np.uint8)
         t2 = time.perf_counter()
         a = Attempt(index, luminance(obs.rgb), observation=obs, mask=mask)
         try:
@@ -99,6 +113,8 @@ class GraspLoop:
         t3 = time.perf_counter()
         pick = self.robot.pick(np.array(a.point_base), self.approach_height_m)
         a.holding = pick.holding
+        if not pick.holding:
+            self._failed_points.append(np.array(a.point_base))
         if pick.holding:
             place = self.robot.place(a.basket)
             a.placed, a.reason = place.released, place.reason
@@ -110,6 +126,7 @@ class GraspLoop:
 
     def run(self, on_attempt: Callable[[Attempt], None] | None = None, max_attempts: int | None = None) -> list[Attempt]:
         """Attempt until nothing is left to grasp or the budget is spent."""
+        self._failed_points = []
         out = []
         for i in range(self.max_attempts if max_attempts is None else max_attempts):
             a = self.attempt(i)

@@ -71,3 +71,37 @@ def test_deproject_inverts_the_pinhole_projection():
     assert p == pytest.approx([0.1 + 0.15, 0.2 + 0.075, 0.5])
     with pytest.raises(NoGraspError):
         deproject(1, 1, 0.0, K, T)
+
+
+def test_loop_does_not_ask_for_a_failed_point_again():
+    from graspall.hal import Observation, PickResult, PlaceResult, Robot
+    from graspall.loop import GraspLoop
+
+    class FakeRobot(Robot):
+        """A camera 1 m above a flat table; every pick comes up empty."""
+        def __init__(self):
+            self.picks = []
+        baskets = property(lambda self: ["cloth"])
+        def observe(self):
+            T = np.eye(4)
+            K = np.array([[50.0, 0, 19.5], [0, 50.0, 19.5], [0, 0, 1]])
+            return Observation(np.zeros((40, 40, 3), np.uint8), np.full((40, 40), 1.0, np.float32), K, T, 0.0)
+        def pick(self, point_base, approach_height_m=0.12):
+            self.picks.append(np.array(point_base))
+            return PickResult(False, "nothing between the fingers")
+        def place(self, basket):
+            return PlaceResult(False, basket)
+        def home(self): pass
+        def stop(self): pass
+
+    class Seg:
+        def segment(self, obs):
+            m = np.zeros((40, 40), np.uint8)
+            m[5:35, 5:35] = 1
+            return m
+
+    robot = FakeRobot()
+    attempts = GraspLoop(robot, Seg(), ["cloth"], max_attempts=3).run()
+    assert len(attempts) == 3 and all(not a.holding for a in attempts)
+    gaps = [np.linalg.norm(a - b) for i, a in enumerate(robot.picks) for b in robot.picks[:i]]
+    assert min(gaps) > 0.05, "a failed grasp point was tried again"
