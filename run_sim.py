@@ -207,7 +207,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     t0 = time.time()
-    rows = run_trials(cfg, record, args.gui)
+    try:
+        rows = run_trials(cfg, record, args.gui)
+    except RuntimeError as exc:  # e.g. --gui without a display
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     summary = summarise(rows, cfg)
     meta = {"perception": args.perception, "wall_s": round(time.time() - t0, 1)}
     write_outputs(Path(args.out), rows, summary, cfg, meta)

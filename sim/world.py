@@ -7,6 +7,8 @@ the grasp loop build on the same world.
 """
 from __future__ import annotations
 
+import os
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -82,6 +84,9 @@ class World:
         self.workdir = Path(workdir) if workdir is not None else Path(self._tmp.name)
         self.workdir.mkdir(parents=True, exist_ok=True)
         self._mode = pybullet.GUI if gui else pybullet.DIRECT
+        if gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            # PyBullet's GUI exits the whole process when it cannot reach an X server.
+            raise RuntimeError("the PyBullet GUI needs a display, and DISPLAY is not set; run without --gui")
         try:
             self.client = BulletClient(connection_mode=self._mode)
         except pybullet.error as exc:

@@ -137,3 +137,10 @@ def test_run_sim_refuses_bad_input_before_running(args, message, capsys, tmp_pat
     assert run_sim.main(args + ["--out", str(tmp_path / "out")]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_gui_without_a_display_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    import run_sim
+    monkeypatch.delenv("DISPLAY", raising=False)
+    assert run_sim.main(["--gui", "--trials", "1", "--rounds", "1", "--out", str(tmp_path / "o")]) == 2
+    assert "needs a display" in capsys.readouterr().err
