@@ -117,61 +117,6 @@ class IKSolution:
 _ORIENTATION_WEIGHT = 0.1  # m per rad: 1 degree of tilt costs as much as 1.7 mm of position
 
 
-def _solve(target: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """Bounded least squares on the TCP pose error; the bounds are the joint limits."""
-    def residual(q: np.ndarray) -> np.ndarray:
-        T = forward_kinematics(q, tcp=True)
-        dr = Rotation.from_matrix(target[:3, :3] @ T[:3, :3].T).as_rotvec()
-        return np.concatenate([target[:3, 3] - T[:3, 3], _ORIENTATION_WEIGHT * dr])
-
-    def jac(q: np.ndarray) -> np.ndarray:
-        J = jacobian(q)
-        return -np.vstack([J[:3], _ORIENTATION_WEIGHT * J[3:]])
-
-    start = np.clip(q0, -JOINT_LIMITS + 1e-6, JOINT_LIMITS - 1e-6)
-    q = least_squares(residual, start, jac=jac, bounds=(-JOINT_LIMITS, JOINT_LIMITS), xtol=1e-10,
-                      ftol=1e-12, gtol=1e-12, max_nfev=100).x
-    T = forward_kinematics(q, tcp=True)
-    pos = float(np.linalg.norm(target[:3, 3] - T[:3, 3]))
-    ang = float(np.rad2deg(np.linalg.norm(Rotation.from_matrix(target[:3, :3] @ T[:3, :3].T).as_rotvec())))
-    return q, pos, ang
-
-
-def solve_ik(target: np.ndarray, q_seed: np.ndarray, tolerance_m: float = 0.002,
-             tolerance_deg: float = 1.0, restarts: int = 6, rng: np.random.Generator | None = None) -> IKSolution:
-    """Joints that put the TCP at ``target`` (4, 4 in the base frame), nearest the seed among the found ones.
-
-    Raises ``UnreachableError`` naming the target when no start converges within the limits.
-    """
-    rng = rng or np.random.default_rng(0)
-    if np.linalg.norm(target[:3, 3] - np.array([0, 0, JOINTS[0].xyz[2]])) > REACH_M + TCP_OFFSET_M:
-        raise UnreachableError(f"target {np.round(target[:3, 3], 3).tolist()} m is beyond the arm's reach "
-                               f"({REACH_M + TCP_OFFSET_M:.2f} m from the shoulder with the gripper)")
-    seeds = [np.asarray(q_seed, dtype=np.float64)] + [rng.uniform(-JOINT_LIMITS, JOINT_LIMITS) * 0.7
-                                                      for _ in range(restarts)]
-    best: IKSolution | None = None
-    for seed in seeds:
-        q, pos, ang = _solve(target, seed)
-        if pos <= tolerance_m and ang <= tolerance_deg:
-            cand = IKSolution(q, pos, ang)
-            if best is None or np.abs(q - q_seed).sum() < np.abs(best.q - q_seed).sum():
-                best = cand
-            if seed is seeds[0]:
-                break  # the seed itself converged: the smallest motion there is
-    if best is None:
-        raise UnreachableError(f"no joint solution within the limits reaches {np.round(target[:3, 3], 3).tolist()} m "
-                               "with the asked orientation")
-    return best
-
-
-def top_down_pose(point: np.ndarray, yaw: float) -> np.ndarray:
-    """(4, 4) TCP pose at ``point`` with the gripper pointing straight down, jaw rotated by ``yaw``."""
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_euler("xyz", [np.pi, 0.0, 0.0]).as_matrix() @ Rotation.from_euler("z", -yaw).as_matrix()
-    T[:3, 3] = point
-    return T
-
-
 def posture_seeds(point: np.ndarray) -> list[np.ndarray]:
     """Starts covering the arm's postures (facing or turned away, elbow up or down, wrist flipped)."""
     facing = float(np.arctan2(point[1], point[0]))
