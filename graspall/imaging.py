@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 # ITU-R BT.601 weights, the ones OpenCV's RGB->GRAY uses, so every part agrees on "grey".
-_GREY_WEIGHTS = np.array([0.299, 0.587, 0.114], dtype=np.float64)
+GREY_WEIGHTS = np.array([0.299, 0.587, 0.114], dtype=np.float64)
 DEPTH_MM_MAX = 65535  # uint16 ceiling: 65.535 m, far beyond any indoor sensor
 
 
@@ -16,7 +16,7 @@ def grey(rgb: np.ndarray) -> np.ndarray:
     """uint8 grey levels of an (H, W, 3) uint8 RGB image."""
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
         raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {rgb.dtype} {rgb.shape}")
-    g = rgb.astype(np.float64) @ _GREY_WEIGHTS
+    g = rgb.astype(np.float64) @ GREY_WEIGHTS
     return np.clip(np.rint(g), 0, 255).astype(np.uint8)
 
 

@@ -7,7 +7,7 @@ not judge success: the world (sim) or an operator (real) does, through ``on_atte
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 import numpy as np
@@ -38,13 +38,6 @@ class Attempt:
     observation: Observation | None = field(default=None, repr=False)
     mask: np.ndarray | None = field(default=None, repr=False)
 
-    def record(self) -> dict:
-        """JSON-ready fields (no arrays)."""
-        d = asdict(self)
-        d.pop("observation")
-        d.pop("mask")
-        return d
-
 
 def base_points(obs: Observation) -> np.ndarray:
     """(H, W, 3) arm-base-frame point of every pixel (meaningless where depth is 0)."""
@@ -56,15 +49,13 @@ def base_points(obs: Observation) -> np.ndarray:
     return pts @ obs.T_base_cam[:3, :3].T + obs.T_base_cam[:3, 3]
 
 
-def workspace_mask(obs: Observation, workspace: tuple[np.ndarray, np.ndarray] | None,
-                   points: np.ndarray | None = None) -> np.ndarray:
-    """(H, W) bool: pixels whose deprojected point lies inside the robot's workspace box."""
-    valid = obs.depth > 0
+def workspace_mask(depth: np.ndarray, points: np.ndarray, workspace: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+    """(H, W) bool: pixels with depth whose base-frame ``points`` lie inside the workspace box."""
+    valid = depth > 0
     if workspace is None:
         return valid
-    base = base_points(obs) if points is None else points
     lo, hi = workspace
-    return valid & np.all((base >= lo) & (base <= hi), axis=-1)
+    return valid & np.all((points >= lo) & (points <= hi), axis=-1)
 
 
 class GraspLoop:
@@ -92,7 +83,7 @@ class GraspLoop:
         if mask.shape != obs.depth.shape:
             raise ValueError(f"segmenter returned a {mask.shape} mask for a {obs.depth.shape} frame")
         points = base_points(obs)
-        keep = workspace_mask(obs, self.robot.workspace, points)
+        keep = workspace_mask(obs.depth, points, self.robot.workspace)
         for p in self._failed_points:
             keep &= np.linalg.norm(points - p, axis=-1) > self.retry_exclusion_m
         mask = np.where(keep, mask, 0).astype(np.uint8)

@@ -39,15 +39,10 @@ class SimRobot(Robot):
     @property
     def workspace(self) -> tuple[np.ndarray, np.ndarray]:
         s = self.tw.state.layout.surface
-        corners = []
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                c, sn = np.cos(s.yaw), np.sin(s.yaw)
-                # The drop patch grown by 0.2 m (garments spread beyond it), but never back over the arm.
-                local = np.array([sx * (s.half_size[0] + 0.2), sy * (s.half_size[1] + 0.2)])
-                xy = s.centre[:2] + np.array([c * local[0] - sn * local[1], sn * local[0] + c * local[1]])
-                corners.append(self._to_base(np.array([*xy, s.centre[2]])))
-        corners = np.array(corners)
+        # The drop patch grown by 0.2 m (garments spread beyond it), but never back over the arm.
+        signs = np.array([[-1, -1], [-1, 1], [1, -1], [1, 1]])
+        xy = s.to_world(signs * (s.half_size + 0.2))
+        corners = np.array([self._to_base(np.array([*p, s.centre[2]])) for p in xy])
         lo, hi = corners.min(axis=0), corners.max(axis=0)
         lo[0] = max(lo[0], 0.12)  # base x points into the furniture: nothing behind the arm's front
         lo[2], hi[2] = lo[2] - 0.1, hi[2] + 0.4  # from just below the surface to well above it
@@ -65,7 +60,7 @@ class SimRobot(Robot):
             oracle[base.segmentation == g.body] = g.category_id
         self._oracle = oracle
         self.timing["render_s"] += time.perf_counter() - t0
-        T_base_cam = np.linalg.inv(self.tw.arm.T_world_base) @ cam.T_world_cam
+        T_base_cam = self.tw.arm.T_base_world @ cam.T_world_cam
         return Observation(rgb, base.depth, cam.intrinsics.copy(), T_base_cam, time.time())
 
     def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
@@ -160,7 +155,7 @@ class SimRobot(Robot):
         return self._oracle
 
     def _to_base(self, p_world: np.ndarray) -> np.ndarray:
-        return (np.linalg.inv(self.tw.arm.T_world_base) @ np.append(p_world, 1.0))[:3]
+        return (self.tw.arm.T_base_world @ np.append(p_world, 1.0))[:3]
 
     def _check_running(self) -> None:
         if self._stopped:

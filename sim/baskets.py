@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.config import BasketConfig
+from sim.scenes import to_local_xy
 
 WALL_M = 0.01
 
@@ -24,9 +25,7 @@ class Basket:
 
     def inside(self, points: np.ndarray) -> np.ndarray:
         """Which (N, 3) world points lie within the bin's walls and below its rim."""
-        c, s = np.cos(-self.yaw), np.sin(-self.yaw)
-        d = points[:, :2] - self.centre[:2]
-        local = np.column_stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]])
+        local = to_local_xy(points, self.centre[:2], self.yaw)
         return (np.all(np.abs(local) <= self.size / 2, axis=1) & (points[:, 2] >= self.centre[2] - 0.01)
                 & (points[:, 2] <= self.centre[2] + self.height))
 

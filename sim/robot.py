@@ -15,6 +15,7 @@ from typing import Callable
 
 import numpy as np
 
+from sim.scenes import yaw_matrix
 from sim.rm65b import (FINGER_LENGTH_M, FINGER_STROKE_M, JOINT_LIMITS, MAX_SPEED, forward_kinematics,
                        write_urdf)
 
@@ -58,9 +59,9 @@ class SimArm:
         self.tcp_link = links["tcp"]
         self.links = [-1] + list(range(client.getNumJoints(self.body)))
         self.T_world_base = np.eye(4)
-        c, s = np.cos(base_yaw), np.sin(base_yaw)
-        self.T_world_base[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+        self.T_world_base[:3, :3] = yaw_matrix(base_yaw)
         self.T_world_base[:3, 3] = self.base_position
+        self.T_base_world = np.linalg.inv(self.T_world_base)
         self.q = HOME_Q.copy()
         self.opening = FINGER_STROKE_M
         self._apply(self.q, self.opening)

@@ -27,6 +27,26 @@ class Box:
     colour: tuple[float, float, float] = (1.0, 1.0, 1.0)  # multiplies the texture (RGB 0-1)
 
 
+def yaw_matrix(yaw: float) -> np.ndarray:
+    """(3, 3) rotation about the world z axis by ``yaw`` radians."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def to_world_xy(local: np.ndarray, centre_xy: np.ndarray, yaw: float) -> np.ndarray:
+    """World x, y of ``local`` (..., 2) coordinates in a frame at ``centre_xy`` turned by ``yaw``."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    x, y = local[..., 0], local[..., 1]
+    return centre_xy + np.stack([c * x - s * y, s * x + c * y], axis=-1)
+
+
+def to_local_xy(points: np.ndarray, centre_xy: np.ndarray, yaw: float) -> np.ndarray:
+    """(N, 2) coordinates of world points (N, >=2) in a frame at ``centre_xy`` turned by ``yaw``."""
+    c, s = np.cos(-yaw), np.sin(-yaw)
+    d = points[:, :2] - centre_xy
+    return np.column_stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]])
+
+
 @dataclass
 class WorkSurface:
     """Where garments lie: the seat or mattress top, in world coordinates."""
@@ -34,12 +54,9 @@ class WorkSurface:
     half_size: np.ndarray  # (2,) m, the drop region's half extents along the furniture's x and y
     yaw: float  # rad, furniture yaw; the region is rotated with it
 
-    def contains(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
-        """Which (N, 3) world points lie over the surface region grown by ``margin`` metres."""
-        c, s = np.cos(-self.yaw), np.sin(-self.yaw)
-        d = points[:, :2] - self.centre[:2]
-        local = np.column_stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]])
-        return np.all(np.abs(local) <= self.half_size + margin, axis=1)
+    def to_world(self, local: np.ndarray) -> np.ndarray:
+        """World x, y of ``local`` (..., 2) coordinates in the region's own frame."""
+        return to_world_xy(local, self.centre[:2], self.yaw)
 
 
 @dataclass
@@ -149,8 +166,7 @@ def sample_layout(scene_type: str, cfg: SceneConfig, rng: np.random.Generator) -
     yaw = float(np.deg2rad(rng.uniform(-cfg.furniture_yaw_jitter_deg, cfg.furniture_yaw_jitter_deg)))
     room: list[Box] = []
     _room(rng, back_wall_y, room)
-    c, s = np.cos(yaw), np.sin(yaw)
-    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    rot = yaw_matrix(yaw)
     centre = origin + rot @ surface_local
     corners = []
     for b in boxes:
@@ -173,8 +189,7 @@ def build_layout(client, layout: SceneLayout, texture_dir: Path, tag: str) -> di
 
     Texture files get names unique to ``tag`` because PyBullet caches files by name.
     """
-    c, s = np.cos(layout.yaw), np.sin(layout.yaw)
-    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    rot = yaw_matrix(layout.yaw)
     quat = client.getQuaternionFromEuler([0.0, 0.0, layout.yaw])
     bodies: dict[int, str] = {}
     for i, box in enumerate(layout.boxes):

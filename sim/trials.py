@@ -76,13 +76,12 @@ class TrialWorld:
                                      basePosition=[*base_xy, base_z / 2])
         self.arm = SimArm(c, self.world.workdir, np.array([*base_xy, base_z]), yaw, a.speed_scale)
         self.baskets = basket_layout(list(self.cfg.world.scene.categories), self.arm.T_world_base, self.cfg.baskets)
-        self.basket_bodies = [build_basket(c, b, BASKET_COLOURS[i % len(BASKET_COLOURS)])
-                              for i, b in enumerate(self.baskets)]
+        for i, b in enumerate(self.baskets):
+            build_basket(c, b, BASKET_COLOURS[i % len(BASKET_COLOURS)])
         for g in self.state.garments:
             self.arm.ignore_collisions_with(g.body)
             # The pedestal is part of the robot: robot-cloth contact is off for all of it, as for the arm.
             c.setCollisionFilterPair(pedestal, g.body, -1, -1, 0)
-        self.fixtures = {pedestal, *self.basket_bodies}
         return self.state
 
     def step(self) -> None:
@@ -110,12 +109,10 @@ class TrialWorld:
         if basket_name is None:
             return Outcome(False, "not placed", g.category, 0.0)
         inside = float(self.basket(basket_name).inside(g.vertices(self.client)).mean())
-        own = self.basket(g.category)
         if basket_name != g.category:
             return Outcome(False, f"a {g.category} was put in the {basket_name} basket", g.category, inside)
         if inside <= self.cfg.baskets.inside_fraction:
-            where = float(own.inside(g.vertices(self.client)).mean())
-            return Outcome(False, f"only {where:.0%} of the {g.category} landed in its basket", g.category, where)
+            return Outcome(False, f"only {inside:.0%} of the {g.category} landed in its basket", g.category, inside)
         self.placed.add(lifted_body)
         return Outcome(True, "", g.category, inside)
 

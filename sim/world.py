@@ -19,6 +19,7 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
+from graspall.imaging import GREY_WEIGHTS
 from sim.camera import OverheadCamera
 from sim.config import SimConfig
 from sim.depth_sensor import apply_depth_noise
@@ -72,7 +73,6 @@ class Capture:
     semantic: np.ndarray  # (H, W) uint8, 0 background, 1..K category ids
     instance: np.ndarray  # (H, W) uint8, 0 background, 1..n garment instance ids
     body_ids: np.ndarray  # (H, W) int32 raw renderer body ids (-1 = nothing)
-    render_wall_s: float
 
 
 class World:
@@ -171,8 +171,7 @@ class World:
         obj = sample.mesh.write_obj(self.workdir / f"{self._tag()}_{category}.obj")
         surface = layout.surface
         local = rng.uniform(-surface.half_size, surface.half_size)
-        cy, sy = np.cos(surface.yaw), np.sin(surface.yaw)
-        xy = surface.centre[:2] + np.array([cy * local[0] - sy * local[1], sy * local[0] + cy * local[1]])
+        xy = surface.to_world(local)
         tilt = np.deg2rad(sc.max_tilt_deg)
         orn = c.getQuaternionFromEuler([rng.uniform(-tilt, tilt), rng.uniform(-tilt, tilt), rng.uniform(-np.pi, np.pi)])
         rot = np.array(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
@@ -242,7 +241,6 @@ class World:
     def capture(self, state: SceneState, rng: np.random.Generator,
                 settings: list[IlluminationSetting] | None = None) -> Capture:
         """Render the settled scene under a sampled (or given) illumination ladder."""
-        t0 = time.perf_counter()
         settings = settings or sample_ladder(self.cfg.lighting, rng)
         radiance, base = render_group(self.client, state.camera, settings)
         readings = [degrade(r, self.cfg.sensor, rng) for r in radiance]
@@ -252,7 +250,7 @@ class World:
             hit = base.segmentation == g.body
             semantic[hit] = g.category_id
             instance[hit] = g.instance_id
-        albedo_grey = base.rgb @ np.array([0.299, 0.587, 0.114])
+        albedo_grey = base.rgb @ GREY_WEIGHTS
         depth = apply_depth_noise(base.depth, albedo_grey, state.camera.intrinsics, self.cfg.depth_noise, rng)
         return Capture([r.rgb for r in readings], [r.luminance for r in readings], [r.gain for r in readings],
-                       settings, depth, semantic, instance, base.segmentation, time.perf_counter() - t0)
+                       settings, depth, semantic, instance, base.segmentation)
