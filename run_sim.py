@@ -45,9 +45,31 @@ def _record(dirpath: Path, row: dict, attempt: Attempt) -> None:
     atomic_write_json(dirpath / f"{name}.json", row)
 
 
-def run_trials(cfg: TrialConfig, record: Path | None = None, gui: bool = False, quiet: bool = False) -> list[dict]:
-    """All rounds of trials; one row per attempt."""
+DEFAULT_CHECKPOINT = "checkpoints/graspall.pt"  # the shipped GraspALL model (python -m graspall.train)
+
+
+def make_perception(spec: str, categories: list[str]):
+    """``(robot) -> segmenter`` for 'oracle' or a checkpoint path; checks the checkpoint before any trial."""
+    if spec == "oracle":
+        from sim.backend import OracleSegmenter
+        return OracleSegmenter
+    if not Path(spec).is_file():
+        raise ConfigError(f"--perception: checkpoint {spec} does not exist "
+                          "(use 'oracle' or a checkpoint written by python -m graspall.train)")
+    from graspall.model import CheckpointError
+    from graspall.segmenter import ModelSegmenter
+    try:
+        segmenter = ModelSegmenter(spec, class_names=categories)
+    except CheckpointError as exc:
+        raise ConfigError(f"--perception: {exc}") from exc
+    return lambda robot: segmenter
+
+
+def run_trials(cfg: TrialConfig, record: Path | None = None, gui: bool = False, quiet: bool = False,
+               perception=None) -> list[dict]:
+    """All rounds of trials; one row per attempt. ``perception`` is a ``(robot) -> segmenter`` (default: oracle)."""
     from sim.backend import OracleSegmenter, SimRobot
+    perception = perception or OracleSegmenter
     from sim.trials import TrialWorld, light_for_bin
     from sim.world import SceneSetupError
     tw = TrialWorld(cfg, gui=gui)
@@ -74,7 +96,7 @@ def run_trials(cfg: TrialConfig, record: Path | None = None, gui: bool = False, 
                     continue  # this scene cannot be lit into a bin that still needs attempts
                 robot.set_light(setting)
                 budget = min(cfg.attempts_per_scene, cfg.trials - counts[measured])
-                loop = GraspLoop(robot, OracleSegmenter(robot), categories, cfg.strategy, cfg.k, budget,
+                loop = GraspLoop(robot, perception(robot), categories, cfg.strategy, cfg.k, budget,
                                  cfg.arm.approach_height_m)
 
                 def on_attempt(a: Attempt) -> None:
@@ -177,7 +199,9 @@ def print_table(summary: dict) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python run_sim.py", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/sim_trials.yaml")
-    ap.add_argument("--perception", default="oracle", help="'oracle' (ground-truth masks) or a model checkpoint path")
+    ap.add_argument("--perception", default=DEFAULT_CHECKPOINT,
+                    help=f"a model checkpoint (default: the shipped GraspALL, {DEFAULT_CHECKPOINT}) "
+                         "or 'oracle' (ground-truth masks)")
     ap.add_argument("--strategy", choices=None, help=f"grasp strategy: {', '.join(STRATEGIES)} (default: config)")
     ap.add_argument("--trials", type=int, help="attempts per luminance bin and round (default: config, 15)")
     ap.add_argument("--rounds", type=int, help="rounds (default: config, 3)")
@@ -194,12 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         validate_trials(cfg)
         from sim.trials import preflight
         preflight(cfg)
-        if args.perception != "oracle":
-            if not Path(args.perception).is_file():
-                raise ConfigError(f"--perception: checkpoint {args.perception} does not exist "
-                                  "(use 'oracle' or a checkpoint written by graspall.train)")
-            raise ConfigError(f"--perception: {args.perception}: learned perception needs graspall.model, "
-                              "which is not part of this version yet; use --perception oracle")
+        perception = make_perception(args.perception, list(cfg.world.scene.categories))
         record = Path(args.record) if args.record else None
         if record is not None:
             record.mkdir(parents=True, exist_ok=True)
@@ -208,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     t0 = time.time()
     try:
-        rows = run_trials(cfg, record, args.gui)
+        rows = run_trials(cfg, record, args.gui, perception=perception)
     except RuntimeError as exc:  # e.g. --gui without a display
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -142,5 +142,5 @@ def test_run_sim_refuses_bad_input_before_running(args, message, capsys, tmp_pat
 def test_gui_without_a_display_is_a_clear_error(tmp_path, capsys, monkeypatch):
     import run_sim
     monkeypatch.delenv("DISPLAY", raising=False)
-    assert run_sim.main(["--gui", "--trials", "1", "--rounds", "1", "--out", str(tmp_path / "o")]) == 2
+    assert run_sim.main(["--gui", "--perception", "oracle", "--trials", "1", "--rounds", "1", "--out", str(tmp_path / "o")]) == 2
     assert "needs a display" in capsys.readouterr().err

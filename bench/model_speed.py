@@ -1,0 +1,45 @@
+"""CPU cost of each perception model on one 256 x 256 RGB-D frame: parameters, FLOPs, milliseconds.
+
+``python -m bench.model_speed [--threads 2] [--runs 100]`` builds every architecture from its
+shipped config (weights do not change the cost, so no training is needed), times the whole
+frame path the grasp loop uses (resize, depth encoding, network, mask upsampling) and
+prints and saves bench/results/model_speed.json.
+"""
+from __future__ import annotations
+
+import argparse
+
+import torch
+
+from bench.report import report
+from graspall.config import load_config
+from graspall.evaluate import flops, frames_per_second
+from graspall.model import build_model, count_parameters
+from graspall.model.config import ExperimentConfig
+
+CONFIGS = {"graspall": "configs/graspall.yaml", "rgb": "configs/models/rgb.yaml",
+           "early-fusion": "configs/models/early_fusion.yaml", "two-stream": "configs/models/two_stream.yaml"}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.model_speed", description=__doc__.splitlines()[0])
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--runs", type=int, default=100)
+    ap.add_argument("--out", default="bench/results/model_speed.json")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    models = {}
+    for name, path in CONFIGS.items():
+        cfg = load_config(ExperimentConfig, path).validate()
+        model = build_model(cfg.model).eval()
+        models[name] = {"config": path, "parameters": count_parameters(model),
+                        "gflops": round(flops(model, cfg.model.input_size) / 1e9, 3),
+                        "input_size": cfg.model.input_size,
+                        **frames_per_second(model, cfg, runs=args.runs)}
+    report({"benchmark": "model_speed", "frame": 256, "models": models}, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,87 @@
+"""GraspALL against the baselines (and any ablations present) on one dataset split, in the paper's Table 1 layout.
+
+``python -m bench.segmentation --data data/migg`` evaluates every checkpoint it finds
+(``checkpoints/graspall.pt``, ``checkpoints/baselines/*.pt``, ``runs/ablation_*/model.pt``;
+or ``--checkpoint NAME=PATH`` repeated) with ``graspall.evaluate``, prints the Markdown
+table, and saves bench/results/segmentation.json and docs/img/miou_vs_luminance.png.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from bench.report import report
+from graspall.evaluate import evaluate
+
+
+def default_checkpoints() -> dict[str, Path]:
+    found = {"graspall": Path("checkpoints/graspall.pt")}
+    for name in ("rgb", "early_fusion", "two_stream"):
+        found[name.replace("_", "-")] = Path(f"checkpoints/baselines/{name}.pt")
+    for path in sorted(Path("runs").glob("ablation_*/model.pt")):
+        found[path.parent.name.replace("_", "-")] = path
+    return {k: v for k, v in found.items() if v.is_file()}
+
+
+def table(results: dict[str, dict]) -> str:
+    bins = list(next(iter(results.values()))["miou_by_luminance"])
+    lines = ["| method | params | GFLOPs | ms / frame | " + " | ".join(f"mIoU {b}" for b in bins) + " | mIoU all |",
+             "|---" * (len(bins) + 5) + "|"]
+    for name, r in results.items():
+        cells = ["-" if r["miou_by_luminance"][b] is None else f"{r['miou_by_luminance'][b]:.1f}" for b in bins]
+        lines.append(f"| {name} | {r['parameters'] / 1e6:.2f} M | {r['flops'] / 1e9:.2f} | {r['cpu']['median_ms']:.1f} | "
+                     + " | ".join(cells) + f" | {r['miou']:.1f} |")
+    cats = [c for c in next(iter(results.values()))["iou_by_category"]]
+    lines += ["", "| method | " + " | ".join(cats) + " |", "|---" * (len(cats) + 1) + "|"]
+    for name, r in results.items():
+        lines.append(f"| {name} | " + " | ".join("-" if r["iou_by_category"][c] is None else f"{r['iou_by_category'][c]:.1f}"
+                                                 for c in cats) + " |")
+    if all("corruption" in r for r in results.values()):
+        kinds = list(next(iter(results.values()))["corruption"])
+        lines += ["", "| method (luminance 30-120) | " + " | ".join(kinds) + " |", "|---" * (len(kinds) + 1) + "|"]
+        for name, r in results.items():
+            lines.append(f"| {name} | " + " | ".join(f"{r['corruption'][k]:.1f}" for k in kinds) + " |")
+    return "\n".join(lines)
+
+
+def plot(results: dict[str, dict], path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for name, r in results.items():
+        bins = [b for b, v in r["miou_by_luminance"].items() if v is not None]
+        ax.plot(bins, [r["miou_by_luminance"][b] for b in bins], marker="o", label=name,
+                linewidth=2.5 if name == "graspall" else 1.2)
+    ax.set_xlabel("luminance of the input (mean grey level)")
+    ax.set_ylabel("mIoU (%)")
+    ax.set_title("Segmentation across illumination (test split)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.segmentation", description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default="data/migg")
+    ap.add_argument("--split", default="test")
+    ap.add_argument("--checkpoint", action="append", metavar="NAME=PATH", help="evaluate these instead of the defaults")
+    ap.add_argument("--fps-runs", type=int, default=100)
+    ap.add_argument("--out", default="bench/results/segmentation.json")
+    ap.add_argument("--plot", default="docs/img/miou_vs_luminance.png")
+    args = ap.parse_args(argv)
+    checkpoints = (dict(c.split("=", 1) for c in args.checkpoint) if args.checkpoint else default_checkpoints())
+    if not checkpoints:
+        ap.error("no checkpoints found; train them first (README, 'The model')")
+    results = {name: evaluate(path, args.data, args.split, fps_runs=args.fps_runs)[0] for name, path in checkpoints.items()}
+    print(table(results))
+    plot(results, Path(args.plot))
+    report({"benchmark": "segmentation", "data": args.data, "split": args.split, "results": results}, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

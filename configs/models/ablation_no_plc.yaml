@@ -1,0 +1,11 @@
+# Ablation (plc: none): GraspALL with one part removed, otherwise configs/graspall.yaml.
+# python -m graspall.train --config configs/models/ablation_no_plc.yaml --data data/migg --out runs/ablation_no_plc
+model:
+  architecture: graspall
+  
+train:
+  steps: 3000
+  batch_size: 16
+  lr: 0.002
+  seed: 0
+  checkpoint_every: 250

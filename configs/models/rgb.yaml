@@ -1,0 +1,12 @@
+# Baseline: rgb segmentation network, trained like GraspALL (same data, steps, batch, seed).
+# python -m graspall.train --config configs/models/rgb.yaml --data data/migg --out runs/rgb
+model:
+  architecture: rgb
+  input_size: 128
+  width: 20    # 20 makes it about as large as GraspALL at inference (~0.47 M parameters)
+train:
+  steps: 3000
+  batch_size: 16
+  lr: 0.002
+  seed: 0
+  checkpoint_every: 250

@@ -1,0 +1,286 @@
+"""Evaluate a checkpoint on a dataset split: ``python -m graspall.evaluate``.
+
+    python -m graspall.evaluate --checkpoint checkpoints/graspall.pt --data data/migg --split test
+
+Reports mIoU per luminance bin (the paper's Table 1 bins 0-30 ... 90-120, plus >120), per
+category and overall; parameters, FLOPs and CPU frames per second on a 256 x 256 frame;
+mIoU under exposure, motion-blur and noise corruption (mild and severe). Writes
+``eval.json`` and ``eval.md`` beside figures of the learnt luminance curves and of predicted
+masks across illuminations, in ``--out`` (default: ``<checkpoint dir>/eval_<split>``).
+
+mIoU is the mean IoU over the classes, background included, that occur (in the label or the
+prediction) among the images being scored; a class absent from both is not counted.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from graspall.config import ConfigError
+from graspall.dataset import DatasetError, MiggDataset, atomic_write_json
+from graspall.model import CheckpointError, count_parameters, load_model
+from graspall.segmenter import predict_logits
+
+LUMINANCE_BINS = ((0, 30), (30, 60), (60, 90), (90, 120), (120, 256))
+CORRUPTIONS = ("exposure", "motion-blur", "noise")
+SEVERITIES = ("mild", "severe")
+
+
+# --- metrics -------------------------------------------------------------------------------------
+def confusion(pred: np.ndarray, label: np.ndarray, classes: int) -> np.ndarray:
+    """(classes, classes) counts, rows = label, columns = prediction; label 255 is ignored."""
+    keep = label != 255
+    idx = label[keep].astype(np.int64) * classes + pred[keep].astype(np.int64)
+    return np.bincount(idx, minlength=classes * classes).reshape(classes, classes)
+
+
+def iou_per_class(conf: np.ndarray) -> np.ndarray:
+    """IoU of each class; NaN where the class is in neither label nor prediction."""
+    tp = np.diag(conf).astype(np.float64)
+    union = conf.sum(0) + conf.sum(1) - tp
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(union > 0, tp / union, np.nan)
+
+
+def miou(conf: np.ndarray) -> float:
+    ious = iou_per_class(conf)
+    return float(np.nanmean(ious)) if np.isfinite(ious).any() else float("nan")
+
+
+def bin_name(lo: float, hi: float) -> str:
+    return f">{lo:g}" if hi >= 256 else f"{lo:g}-{hi:g}"
+
+
+# --- corruptions (Suppl. Sec. 11: exposure, noise and motion blur, mild and severe) --------------
+def corrupt(rgb: np.ndarray, kind: str, severity: str, rng: np.random.Generator) -> np.ndarray:
+    """A corrupted copy of a uint8 RGB frame."""
+    img = rgb.astype(np.float32)
+    if kind == "exposure":  # a wrong exposure: gain 1.5 / 2.5, clipped as a sensor would
+        img = img * (1.5 if severity == "mild" else 2.5)
+    elif kind == "motion-blur":  # a horizontal streak of 5 / 11 pixels
+        n = 5 if severity == "mild" else 11
+        img = cv2.filter2D(img, -1, np.full((1, n), 1.0 / n, np.float32))
+    elif kind == "noise":  # additive Gaussian read noise, sigma 4 / 12 grey levels
+        img = img + rng.normal(0.0, 4.0 if severity == "mild" else 12.0, img.shape)
+    else:
+        raise ValueError(f"unknown corruption '{kind}'; allowed: {list(CORRUPTIONS)}")
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+
+# --- complexity ------------------------------------------------------------------------------------
+def flops(model: torch.nn.Module, size: int) -> int:
+    """Floating-point operations of one forward pass at the network's input size (torch's counter)."""
+    from torch.utils.flop_counter import FlopCounterMode
+    rgb = torch.rand(1, 3, size, size)
+    depth = torch.zeros(1, 2, size, size)
+    with torch.inference_mode(), FlopCounterMode(display=False) as counter:
+        model(rgb, depth)
+    return int(counter.get_total_flops())
+
+
+def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int = 50) -> dict:
+    """Median time of a whole 256 x 256 frame (resize, depth encoding, network, mask upsampling) on the CPU."""
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (frame, frame, 3), dtype=np.uint8)
+    depth = np.full((frame, frame), 1.8, np.float32)
+    times = []
+    for i in range(runs + 5):
+        t = time.perf_counter()
+        predict_logits(model, [rgb], [depth], cfg.model.input_size, cfg.model.depth_scale_m)
+        if i >= 5:
+            times.append(time.perf_counter() - t)
+    ms = statistics.median(times) * 1000
+    return {"frame": frame, "threads": torch.get_num_threads(), "median_ms": round(ms, 2),
+            "p90_ms": round(float(np.percentile(times, 90)) * 1000, 2), "fps": round(1000 / ms, 1)}
+
+
+# --- evaluation ------------------------------------------------------------------------------------
+def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corruptions: bool = True,
+             fps_runs: int = 50, batch: int = 16) -> tuple[dict, dict]:
+    """Scores for the report, and the raw material of the figures (one group's predictions)."""
+    model, cfg, payload = load_model(checkpoint)
+    ds = MiggDataset(data, split)
+    if not ds.scenes:
+        raise DatasetError(f"{data}: split '{split}' has no scenes")
+    if ds.categories != payload["categories"]:
+        raise CheckpointError(f"{checkpoint} predicts {payload['categories']}, the dataset has {ds.categories}")
+    k = ds.num_classes
+    per_bin = {bin_name(*b): np.zeros((k, k), np.int64) for b in LUMINANCE_BINS}
+    images_in_bin = {name: 0 for name in per_bin}
+    total = np.zeros((k, k), np.int64)
+    corrupted = {f"{c}/{s}": np.zeros((k, k), np.int64) for c in CORRUPTIONS for s in SEVERITIES} if corruptions else {}
+    clean_on_corrupted = np.zeros((k, k), np.int64)
+    rng = np.random.default_rng(0)
+    figure = None
+    n_images = 0
+
+    def run(rgbs, depths):
+        logits = predict_logits(model, rgbs, depths, cfg.model.input_size, cfg.model.depth_scale_m,
+                                cfg.train.depth_enhance)
+        return logits.argmax(1).numpy().astype(np.uint8)
+
+    for gi, group in enumerate(ds.groups()):
+        preds = run(group.rgb, [group.depth] * len(group.rgb))
+        for lum, pred in zip(group.luminance, preds):
+            c = confusion(pred, group.semantic, k)
+            total += c
+            n_images += 1
+            for b in LUMINANCE_BINS:
+                if b[0] <= lum < b[1]:
+                    per_bin[bin_name(*b)] += c
+                    images_in_bin[bin_name(*b)] += 1
+        if figure is None and len(np.unique(group.semantic)) >= 3:
+            figure = {"rgb": group.rgb, "semantic": group.semantic, "pred": preds, "luminance": group.luminance,
+                      "scene": group.meta["index"]}
+        if corruptions:
+            # Corruptions are scored on the group's middle-brightness images (luminance 30-120),
+            # where they neither vanish in the dark nor saturate everything.
+            picks = [i for i, lum in enumerate(group.luminance) if 30 <= lum < 120]
+            if picks:
+                clean_on_corrupted += sum(confusion(preds[i], group.semantic, k) for i in picks)
+                for name in corrupted:
+                    kind, severity = name.split("/")
+                    images = [corrupt(group.rgb[i], kind, severity, rng) for i in picks]
+                    for pred in run(images, [group.depth] * len(images)):
+                        corrupted[name] += confusion(pred, group.semantic, k)
+    names = ["background"] + ds.categories
+    ious = iou_per_class(total)
+    result = {
+        "checkpoint": str(checkpoint), "architecture": cfg.model.architecture, "step": payload["step"],
+        "data": str(data), "split": split, "images": n_images, "scenes": len(ds.scenes),
+        "miou": round(100 * miou(total), 2),
+        "miou_by_luminance": {name: (round(100 * miou(c), 2) if c.sum() else None) for name, c in per_bin.items()},
+        "images_by_luminance": images_in_bin,
+        "iou_by_category": {n: (None if np.isnan(v) else round(100 * float(v), 2)) for n, v in zip(names, ious)},
+        "parameters": count_parameters(model), "parameters_with_training_parts": count_parameters(model, False),
+        "flops": flops(model, cfg.model.input_size), "input_size": cfg.model.input_size,
+        "cpu": frames_per_second(model, cfg, runs=fps_runs),
+    }
+    if corruptions:
+        result["corruption"] = {"clean": round(100 * miou(clean_on_corrupted), 2),
+                                **{n: round(100 * miou(c), 2) for n, c in corrupted.items()}}
+    return result, {"figure": figure, "model": model, "names": names}
+
+
+def markdown(result: dict) -> str:
+    bins = list(result["miou_by_luminance"])
+    lines = [f"# {result['architecture']} ({Path(result['checkpoint']).name}, step {result['step']}) on "
+             f"{result['data']} [{result['split']}]", "",
+             "| luminance | " + " | ".join(bins) + " | all |", "|---" * (len(bins) + 2) + "|",
+             "| mIoU (%) | " + " | ".join("-" if result["miou_by_luminance"][b] is None else f"{result['miou_by_luminance'][b]:.1f}"
+                                          for b in bins) + f" | {result['miou']:.1f} |",
+             "| images | " + " | ".join(str(result["images_by_luminance"][b]) for b in bins) + f" | {result['images']} |", "",
+             "| category | " + " | ".join(result["iou_by_category"]) + " |", "|---" * (len(result["iou_by_category"]) + 1) + "|",
+             "| IoU (%) | " + " | ".join("-" if v is None else f"{v:.1f}" for v in result["iou_by_category"].values()) + " |", "",
+             f"Parameters {result['parameters']:,} at inference ({result['parameters_with_training_parts']:,} with "
+             f"training-only parts); {result['flops'] / 1e9:.2f} GFLOPs at {result['input_size']} x {result['input_size']}; "
+             f"{result['cpu']['median_ms']} ms per 256 x 256 frame ({result['cpu']['fps']} FPS, "
+             f"{result['cpu']['threads']} CPU threads)."]
+    if "corruption" in result:
+        cor = result["corruption"]
+        lines += ["", "| corruption (luminance 30-120) | clean | " + " | ".join(k for k in cor if k != "clean") + " |",
+                  "|---" * (len(cor) + 1) + "|",
+                  "| mIoU (%) | " + " | ".join(f"{v:.1f}" for v in cor.values()) + " |"]
+    return "\n".join(lines) + "\n"
+
+
+# --- figures ---------------------------------------------------------------------------------------
+PALETTE = np.array([[0, 0, 0], [230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48],
+                    [145, 30, 180], [70, 240, 240], [240, 50, 230], [210, 245, 60], [250, 190, 212],
+                    [0, 128, 128]], np.uint8)
+
+
+def colour(mask: np.ndarray) -> np.ndarray:
+    return PALETTE[np.asarray(mask) % len(PALETTE)]
+
+
+def plot_curves(model: torch.nn.Module, path: Path) -> bool:
+    """The learnt PLC curves C(P_n) (only for a learnt bank)."""
+    from graspall.model.plc import CurveBank
+    bank = getattr(model, "index", None)
+    if not isinstance(bank, CurveBank):
+        return False
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    curves = bank.curves().detach().numpy()
+    x = (np.arange(curves.shape[1]) + 1) * 256 / curves.shape[1]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    cmap = plt.get_cmap("viridis")
+    for n, c in enumerate(curves):
+        ax.plot(x, c, color=cmap(n / max(len(curves) - 1, 1)), label=f"C{n + 1}")
+    ax.set_xlabel("grey level")
+    ax.set_ylabel("cumulative share of pixels")
+    ax.set_title("Learnt luminance curves (PLC bank)")
+    ax.legend(ncol=3, fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
+
+
+def plot_masks(figure: dict, names: list[str], path: Path, columns: int = 4) -> None:
+    """One test scene at several luminances: image, prediction, and the label once."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    order = np.argsort(figure["luminance"])[::-1]
+    picks = [order[int(round(i))] for i in np.linspace(0, len(order) - 1, columns)]
+    fig, axes = plt.subplots(2, columns + 1, figsize=(2.2 * (columns + 1), 4.6))
+    for j, i in enumerate(picks):
+        axes[0, j].imshow(figure["rgb"][i])
+        axes[0, j].set_title(f"luminance {figure['luminance'][i]:.0f}", fontsize=9)
+        axes[1, j].imshow(colour(figure["pred"][i]))
+        axes[1, j].set_title("predicted", fontsize=9)
+    axes[0, columns].imshow(colour(figure["semantic"]))
+    axes[0, columns].set_title("label", fontsize=9)
+    present = [c for c in np.unique(figure["semantic"]) if c]
+    axes[1, columns].legend(handles=[plt.Rectangle((0, 0), 1, 1, color=PALETTE[c] / 255) for c in present],
+                            labels=[names[c] for c in present], loc="center", fontsize=8)
+    for ax in axes.ravel():
+        ax.axis("off")
+    fig.suptitle(f"test scene {figure['scene']}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--data", required=True, help="dataset folder written by python -m sim.generate")
+    p.add_argument("--split", default="test", choices=["test", "train", "all"])
+    p.add_argument("--out", help="output folder (default <checkpoint dir>/eval_<split>)")
+    p.add_argument("--no-corruptions", action="store_true", help="skip the corruption robustness runs")
+    p.add_argument("--fps-runs", type=int, default=50, help="timed frames for the CPU speed figure")
+    p.add_argument("--threads", type=int, default=2, help="torch CPU threads (the speed figure depends on it)")
+    args = p.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    try:
+        result, extra = evaluate(args.checkpoint, args.data, args.split, not args.no_corruptions, args.fps_runs)
+    except (CheckpointError, DatasetError, ConfigError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out or Path(args.checkpoint).parent / f"eval_{args.split}")
+    out.mkdir(parents=True, exist_ok=True)
+    if plot_curves(extra["model"], out / "curves.png"):
+        result["figures"] = [str(out / "curves.png")]
+    if extra["figure"] is not None:
+        plot_masks(extra["figure"], extra["names"], out / "masks.png")
+        result.setdefault("figures", []).append(str(out / "masks.png"))
+    atomic_write_json(out / "eval.json", result)
+    (out / "eval.md").write_text(markdown(result))
+    print(markdown(result))
+    print(f"wrote {out / 'eval.json'} and {out / 'eval.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,21 @@
+"""graspall/ is the brain: importing all of it pulls in neither the simulator nor the network stack."""
+from __future__ import annotations
+
+import pkgutil
+import subprocess
+import sys
+from pathlib import Path
+
+import graspall
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_graspall_never_imports_pybullet_or_zmq():
+    modules = [m.name for m in pkgutil.walk_packages(graspall.__path__, "graspall.")]
+    code = ("import importlib, sys\n"
+            f"for m in {modules!r}: importlib.import_module(m)\n"
+            "print(sorted(k for k in ('pybullet', 'zmq') if k in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
+    assert "graspall.model.graspall_net" in modules and "graspall.train" in modules

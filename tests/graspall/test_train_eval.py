@@ -1,0 +1,91 @@
+"""Training lowers the loss, resumes exactly, refuses a mismatched run; evaluation scores known predictions right."""
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from graspall.config import ConfigError
+from graspall.data import load_groups
+from graspall.evaluate import confusion, evaluate, iou_per_class, markdown, miou
+from graspall.hal import Observation
+from graspall.model import CheckpointError, read_checkpoint
+from graspall.model.config import ExperimentConfig, ModelConfig, TrainConfig
+from graspall.segmenter import ModelSegmenter
+from graspall.train import train
+
+
+def small_experiment(steps: int, **model) -> ExperimentConfig:
+    m = ModelConfig(**{"input_size": 32, "width": 4, "heads": 2, "library_size": 2, **model})
+    return ExperimentConfig(model=m, train=TrainConfig(steps=steps, batch_size=8, lr=3e-3, checkpoint_every=5,
+                                                       log_every=5, threads=1))
+
+
+@pytest.fixture(scope="module")
+def arrays(tiny_dataset):
+    return load_groups(tiny_dataset, "train", 32, 0.1, (50, 150), progress=False)
+
+
+def test_loading_keeps_groups_brightest_first_with_edges(arrays):
+    assert arrays.rgb.shape[1:] == (4, 32, 32, 3) and arrays.depth.shape[1:] == (2, 32, 32)
+    assert np.all(np.diff(arrays.luminance, axis=1) <= 0)
+    assert arrays.canny.max() == 1 and set(np.unique(arrays.semantic)) >= {0}
+
+
+def test_a_short_training_run_lowers_the_loss(arrays, tmp_path):
+    final = train(small_experiment(60), arrays, tmp_path / "run", progress=False)
+    rows = list(csv.DictReader((tmp_path / "run" / "log.csv").open()))
+    first, last = float(rows[0]["total"]), np.mean([float(r["total"]) for r in rows[-2:]])
+    assert last < 0.8 * first, (first, last)
+    assert {"ce", "align", "sc", "bce", "retinex"} <= set(rows[0])
+    assert read_checkpoint(final)["step"] == 60
+
+
+def test_an_interrupted_run_resumes_to_the_same_weights(arrays, tmp_path):
+    straight = read_checkpoint(train(small_experiment(10), arrays, tmp_path / "a", progress=False))
+    assert train(small_experiment(10), arrays, tmp_path / "b", progress=False, stop_after=6) is None
+    resumed = read_checkpoint(train(small_experiment(10), arrays, tmp_path / "b", progress=False))
+    for key, value in straight["model"].items():
+        assert torch.allclose(value.float(), resumed["model"][key].float(), atol=1e-6), key
+    steps = [int(r["step"]) for r in csv.DictReader((tmp_path / "b" / "log.csv").open())]
+    assert steps == [5, 6, 10] or steps == [5, 10], steps
+
+
+def test_resuming_with_another_config_is_refused(arrays, tmp_path):
+    train(small_experiment(5), arrays, tmp_path / "run", progress=False)
+    with pytest.raises(ConfigError, match="width"):
+        train(small_experiment(5, width=8), arrays, tmp_path / "run", progress=False)
+
+
+def test_miou_of_a_known_prediction():
+    label = np.array([[0, 0, 1, 1], [0, 0, 1, 1], [2, 2, 255, 255]], np.uint8)
+    pred = np.array([[0, 1, 1, 1], [0, 0, 1, 1], [2, 0, 2, 2]], np.uint8)
+    conf = confusion(pred, label, 4)
+    # class 0: tp 3, union 5 -> 0.6; class 1: tp 4, union 5 -> 0.8; class 2: tp 1, union 2 -> 0.5; class 3 absent
+    assert np.allclose(iou_per_class(conf)[:3], [0.6, 0.8, 0.5]) and np.isnan(iou_per_class(conf)[3])
+    assert miou(conf) == pytest.approx((0.6 + 0.8 + 0.5) / 3)
+
+
+def test_evaluate_reports_bins_categories_complexity_and_corruptions(arrays, tiny_dataset, tmp_path):
+    final = train(small_experiment(5), arrays, tmp_path / "run", progress=False)
+    result, extra = evaluate(final, tiny_dataset, "all", corruptions=True, fps_runs=2)
+    assert 0 <= result["miou"] <= 100 and result["images"] == 24
+    assert sum(result["images_by_luminance"].values()) == 24
+    assert set(result["corruption"]) == {"clean", "exposure/mild", "exposure/severe", "motion-blur/mild",
+                                         "motion-blur/severe", "noise/mild", "noise/severe"}
+    assert result["parameters"] < result["parameters_with_training_parts"] and result["flops"] > 0
+    assert "| mIoU (%) |" in markdown(result) and extra["figure"] is not None
+
+
+def test_the_segmenter_maps_model_classes_onto_the_loops(arrays, tiny_dataset, tmp_path):
+    final = train(small_experiment(5), arrays, tmp_path / "run", progress=False)
+    cats = arrays.categories
+    seg = ModelSegmenter(final, class_names=list(reversed(cats)))
+    assert seg.to_loop[1] == len(cats) and seg.to_loop[0] == 0
+    rgb = np.zeros((48, 64, 3), np.uint8)
+    mask = seg.segment(Observation(rgb, np.full((48, 64), 1.8, np.float32), np.eye(3), np.eye(4), 0.0))
+    assert mask.shape == (48, 64) and mask.dtype == np.uint8
+    with pytest.raises(CheckpointError, match="no basket"):
+        ModelSegmenter(final, class_names=cats[1:])
