@@ -3,3 +3,5 @@
 This package never imports pybullet or zmq; ``sim`` and ``real`` implement the
 interfaces it defines.
 """
+
+DEFAULT_CHECKPOINT = "checkpoints/graspall.pt"  # the shipped GraspALL model (python -m graspall.train), repo-relative

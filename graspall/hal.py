@@ -18,6 +18,10 @@ class RobotError(RuntimeError):
     """A robot command could not be carried out; the message says what to do next."""
 
 
+class StoppedError(RobotError):
+    """The robot was stopped (a stop request or a watchdog); call ``home()`` to resume."""
+
+
 class UnknownBasketError(RobotError, KeyError):
     """``place`` named a basket the robot does not have."""
 

@@ -10,15 +10,11 @@ import time
 
 import numpy as np
 
-from graspall.hal import Observation, PickResult, PlaceResult, Robot, RobotError, UnknownBasketError
+from graspall.hal import Observation, PickResult, PlaceResult, Robot, RobotError, StoppedError, UnknownBasketError
 from sim.lighting import IlluminationSetting, degrade, render_group
 from sim.rm65b import GRASP_TILTS_DEG, UnreachableError, grasp_direction, solve_pointing, solve_top_down
 from sim.robot import HOME_Q
 from sim.trials import TrialWorld
-
-
-class StoppedError(RobotError):
-    """The robot was stopped; call ``home()`` to resume."""
 
 
 class SimRobot(Robot):
@@ -30,6 +26,7 @@ class SimRobot(Robot):
         self._stopped = False
         self.timing = {"physics_s": 0.0, "render_s": 0.0, "planning_s": 0.0}
         self.last_lifted: int | None = None  # cloth body the last pick lifted (for the judge)
+        self.realtime = False  # pace motion to the wall clock, as the real arm moves (the sim twin's option)
 
     # --- the interface -----------------------------------------------------------------------------
     @property
@@ -125,6 +122,10 @@ class SimRobot(Robot):
     def stop(self) -> None:
         self._stopped = True
 
+    @property
+    def stopped(self) -> bool:
+        return self._stopped
+
     def _plan_pick(self, point: np.ndarray, approach_height_m: float) -> tuple[np.ndarray, ...] | str:
         """Pre-grasp, grasp and lift joints for the most nearly top-down axis that reaches all three."""
         arm, a = self.tw.arm, self.tw.cfg.arm
@@ -162,6 +163,7 @@ class SimRobot(Robot):
             raise StoppedError("the robot was stopped; call home() to resume")
 
     def _step(self) -> None:
+        self._check_running()  # a stop takes effect at the next control step, mid-motion
         t0 = time.perf_counter()
         self.tw.step()
         self.timing["physics_s"] += time.perf_counter() - t0
@@ -176,12 +178,22 @@ class SimRobot(Robot):
 
         The arm does not collide with cloth (reference facts), so while nothing is held the
         resting garments cannot be affected by the motion and stepping them would only burn
-        time; the path is still timed and recorded as the controller would run it.
+        time; the path is still timed and recorded as the controller would run it, and a
+        ``stop`` still halts it at the next control step.
         """
-        if self._stopped:
-            raise StoppedError("the robot was stopped; call home() to resume")
-        step = self._step if not self.tw.arm.pinch.empty else (lambda: None)
-        return self.tw.arm.move_joints(q, step, self.tw.cfg.world.scene.physics_dt)
+        self._check_running()
+        physics = self._step if not self.tw.arm.pinch.empty else self._check_running
+        dt = self.tw.cfg.world.scene.physics_dt
+        if not self.realtime:
+            return self.tw.arm.move_joints(q, physics, dt)
+        due = time.perf_counter()
+
+        def paced() -> None:
+            nonlocal due
+            physics()
+            due += dt
+            time.sleep(max(0.0, due - time.perf_counter()))
+        return self.tw.arm.move_joints(q, paced, dt)
 
 
 class OracleSegmenter:

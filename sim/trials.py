@@ -9,7 +9,7 @@ inside that basket.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from sim.scenes import SceneLayout, WorkSurface
 from sim.world import Garment, SceneState, World
 
 if TYPE_CHECKING:
+    from sim.backend import SimRobot
     from sim.lighting import IlluminationSetting
 
 BASKET_COLOURS = [(0.75, 0.55, 0.3), (0.3, 0.5, 0.75), (0.55, 0.7, 0.35), (0.7, 0.35, 0.35), (0.6, 0.45, 0.7),
@@ -173,3 +174,65 @@ def preflight(cfg: TrialConfig) -> None:
             except UnreachableError:
                 raise ConfigError(f"patch_half_m / patch_inset_m: the drop patch corner {np.round(p, 3).tolist()} m "
                                   "(base frame) is out of the arm's reach; garments there could never be grasped") from None
+
+
+@dataclass
+class Episode:
+    """One scene of a trial run: the robot over it, the bin its light was chosen for, its attempt budget."""
+    round: int
+    scene: int  # scene number within the round (its seed is (cfg.seed, round, scene))
+    scene_type: str
+    robot: "SimRobot"
+    bin: int
+    budget: int
+
+
+class TrialSchedule:
+    """Which scene comes next, lit for which bin, so that every round gets ``cfg.trials`` attempts per bin.
+
+    ``run_sim.py`` and the sim twin behind the bridge both walk this schedule, so the same
+    seeds give the same scenes, lights and budgets over either path.
+    """
+
+    def __init__(self, tw: TrialWorld, robot_factory: Callable[[TrialWorld, np.random.Generator], "SimRobot"]):
+        self.tw, self.cfg, self.robot_factory = tw, tw.cfg, robot_factory
+        self.round, self.scene_no = 0, 0
+        self.counts = [0] * len(self.cfg.bins)
+
+    @property
+    def done(self) -> bool:
+        return self.round >= self.cfg.rounds
+
+    def next_episode(self) -> Episode | None:
+        """Build and light the next scene; ``None`` when every round is complete."""
+        from graspall.trials import bin_of
+        from sim.world import SceneSetupError
+        cfg = self.cfg
+        while not self.done:
+            if min(self.counts) >= cfg.trials:
+                self.round, self.scene_no, self.counts = self.round + 1, 0, [0] * len(cfg.bins)
+                continue
+            target = int(np.argmin(self.counts))
+            rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, self.round, self.scene_no]))
+            self.scene_no += 1
+            try:
+                state = self.tw.new_scene(rng)
+            except SceneSetupError:
+                continue
+            robot = self.robot_factory(self.tw, rng)
+            setting, lum = light_for_bin(self.tw, *cfg.bins[target], rng)
+            measured = bin_of(lum, cfg.bins)
+            if measured is None or self.counts[measured] >= cfg.trials:
+                continue  # this scene cannot be lit into a bin that still needs attempts
+            robot.set_light(setting)
+            budget = min(cfg.attempts_per_scene, cfg.trials - self.counts[measured])
+            return Episode(self.round, self.scene_no - 1, state.layout.scene_type, robot, measured, budget)
+        return None
+
+    def count(self, episode: Episode, luminance: float) -> int:
+        """Count one attempt of ``episode``; returns the bin it falls in (its frame's own luminance decides)."""
+        from graspall.trials import bin_of
+        b = bin_of(luminance, self.cfg.bins)
+        b = episode.bin if b is None else b  # the same light; a removed garment can nudge the mean
+        self.counts[b] += 1
+        return b

@@ -1,0 +1,123 @@
+"""Trial bookkeeping shared by ``run_sim.py`` and ``run_real.py``: attempt rows, the summary, the outputs.
+
+A trial run is a list of rows, one per grasp attempt, whatever world produced them; the
+summary (success per luminance bin with its spread over rounds, per category, failure
+reasons) and the files written (summary.json, attempts.csv, success_vs_luminance.png,
+and with ``--record`` each attempt's frames) are the same for sim and for the real cell,
+so the two can be compared line by line.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from graspall.dataset import atomic_write_bytes, atomic_write_json
+from graspall.imaging import depth_to_mm
+from graspall.loop import Attempt
+
+
+def bin_of(lum: float, bins: list[list[float]]) -> int | None:
+    for i, (lo, hi) in enumerate(bins):
+        if lo <= lum < hi:
+            return i
+    return None
+
+
+def bin_label(bins: list[list[float]], index: int) -> str:
+    return f"{bins[index][0]:g}-{bins[index][1]:g}"
+
+
+def attempt_row(rnd: int, index: int, scene: int, scene_type: str, bin_name: str, a: Attempt, outcome: dict) -> dict:
+    """One attempt as a row; ``outcome`` holds success, reason, lifted (category or None), inside_fraction."""
+    return {"round": rnd, "attempt": index, "scene": scene, "scene_type": scene_type,
+            "luminance": round(a.luminance, 2), "bin": bin_name, "predicted": a.basket,
+            "lifted": outcome["lifted"], "success": bool(outcome["success"]),
+            "reason": a.reason if not a.holding else (outcome["reason"] or a.reason),
+            "inside_fraction": round(float(outcome["inside_fraction"]), 3), "pixel": a.pixel,
+            "point_base": None if a.point_base is None else [round(x, 4) for x in a.point_base],
+            "seconds": {k: round(v, 3) for k, v in a.seconds.items()}}
+
+
+def record_attempt(dirpath: Path, row: dict, attempt: Attempt) -> None:
+    """Save what the loop saw and did in one attempt: frame, depth, mask, chosen pixel, outcome."""
+    name = f"r{row['round']}_a{row['attempt']:04d}"
+    obs = attempt.observation
+    img = obs.rgb.copy()
+    if attempt.pixel:
+        cv2.drawMarker(img, attempt.pixel, (255, 0, 0), cv2.MARKER_CROSS, 12, 2)
+    for suffix, image in (("rgb", cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR)), ("grasp", cv2.cvtColor(img, cv2.COLOR_RGB2BGR)),
+                          ("depth", depth_to_mm(obs.depth)), ("mask", attempt.mask)):
+        atomic_write_bytes(dirpath / f"{name}_{suffix}.png", cv2.imencode(".png", image)[1].tobytes())
+    atomic_write_json(dirpath / f"{name}.json", row)
+
+
+def summarise(rows: list[dict], bins: list[list[float]], rounds: int) -> dict:
+    per_bin = {}
+    for b in [bin_label(bins, i) for i in range(len(bins))]:
+        rates = []
+        for rnd in range(rounds):
+            r = [x["success"] for x in rows if x["bin"] == b and x["round"] == rnd]
+            if r:
+                rates.append(float(np.mean(r)))
+        n = [x for x in rows if x["bin"] == b]
+        per_bin[b] = {"attempts": len(n), "successes": int(sum(x["success"] for x in n)),
+                      "success_rate_mean": round(float(np.mean(rates)), 4) if rates else None,
+                      "success_rate_std": round(float(np.std(rates)), 4) if rates else None,
+                      "per_round": [round(x, 4) for x in rates]}
+    cats = sorted({x["predicted"] for x in rows if x["predicted"]})
+    per_category = {c: {"attempts": sum(1 for x in rows if x["predicted"] == c),
+                        "successes": sum(1 for x in rows if x["predicted"] == c and x["success"])} for c in cats}
+    reasons: dict[str, int] = {}
+    for x in rows:
+        if not x["success"]:
+            key = x["reason"].split(":")[0] if x["reason"] else "unknown"
+            key = "only part landed in its basket" if key.startswith("only ") else key
+            key = "the pinch lifted another garment (wrong basket)" if " was put in the " in key else key
+            reasons[key] = reasons.get(key, 0) + 1
+    secs = [sum(x["seconds"].values()) for x in rows]
+    return {"attempts": len(rows), "success_rate": round(float(np.mean([x["success"] for x in rows])), 4) if rows else None,
+            "per_bin": per_bin, "per_category": per_category, "failure_reasons": reasons,
+            "seconds_per_attempt_median": round(float(np.median(secs)), 3) if secs else None}
+
+
+def write_outputs(out: Path, rows: list[dict], summary: dict, bins: list[list[float]], label: str,
+                  meta: dict) -> None:
+    """summary.json (``meta`` + summary), attempts.csv and the success-against-luminance plot."""
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "summary.json", {**meta, **summary})
+    fields = ["round", "attempt", "scene", "scene_type", "luminance", "bin", "predicted", "lifted", "success",
+              "inside_fraction", "reason"]
+    lines = [",".join(fields)] + [",".join(_csv(x[f]) for f in fields) for x in rows]
+    atomic_write_bytes(out / "attempts.csv", ("\n".join(lines) + "\n").encode())
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    centres = [0.5 * (lo + hi) for lo, hi in bins]
+    means = [summary["per_bin"][b]["success_rate_mean"] for b in summary["per_bin"]]
+    stds = [summary["per_bin"][b]["success_rate_std"] for b in summary["per_bin"]]
+    ax.errorbar(centres, [m if m is not None else np.nan for m in means],
+                yerr=[s if s is not None else 0 for s in stds], marker="o", capsize=4, label=label)
+    ax.set(xlabel="image luminance (bin centre)", ylabel="grasp success rate", ylim=(0, 1.05),
+           title="Closed-loop grasp success against luminance")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "success_vs_luminance.png", dpi=100)
+    plt.close(fig)
+
+
+def _csv(v) -> str:
+    s = str(v)
+    return '"' + s.replace('"', "'") + '"' if ("," in s or '"' in s) else s
+
+
+def print_table(summary: dict) -> None:
+    print(f"\n{'luminance':>10} | {'attempts':>8} | {'success (mean +- std over rounds)':>34}")
+    for b, r in summary["per_bin"].items():
+        m, s = r["success_rate_mean"], r["success_rate_std"]
+        print(f"{b:>10} | {r['attempts']:>8} | {'-' if m is None else f'{100 * m:5.1f}% +- {100 * s:4.1f}':>34}")
+    print("\nper category: " + ", ".join(f"{c} {v['successes']}/{v['attempts']}" for c, v in summary["per_category"].items()))
+    print("failures: " + (", ".join(f"{k} {v}" for k, v in summary["failure_reasons"].items()) or "none"))
+    print(f"median wall time per attempt: {summary['seconds_per_attempt_median']} s")
