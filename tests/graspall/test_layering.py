@@ -19,3 +19,10 @@ def test_graspall_never_imports_pybullet_or_zmq():
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
     assert "graspall.model.graspall_net" in modules and "graspall.train" in modules
+
+
+def test_the_client_side_of_the_bridge_needs_no_simulator():
+    code = ("import sys, run_real, real.client, real.protocol, real.calibrate, real.drivers.realman\n"
+            "print(sorted(k for k in ('pybullet', 'sim') if k in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

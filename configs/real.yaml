@@ -1,0 +1,52 @@
+# The ZeroMQ bridge (python -m real.server, python run_real.py). Every key is optional; the
+# values are the code defaults (real/config.py) written out.
+server:
+  bind: tcp://127.0.0.1:5555     # tcp://0.0.0.0:5555 to serve the lab network
+  keys: ~/.graspall/server_keys  # created on first start, with an empty allowed_clients/
+  insecure: false                # plain TCP only when asked for
+  heartbeat_timeout_s: 1.0       # watchdog: stop the arm when its client is silent this long in motion
+  log: runs/real_server.log
+safety:                          # base frame, metres; enforced by the server whatever a client sends
+  workspace_min_m: [0.10, -0.60, -0.45]
+  workspace_max_m: [0.70, 0.60, 0.50]
+  approach_height_m: [0.02, 0.30]
+  max_step_m: 1.0
+  joint_limits_deg: [178, 130, 135, 178, 128, 360]
+  max_speed_percent: 50
+driver:
+  name: sim                      # sim (the PyBullet twin) | realman (RM65-B + RealSense)
+  sim:
+    trials: configs/sim_trials.yaml
+    realtime: false
+  realman:
+    ip: 192.168.1.18
+    port: 8080
+    speed_percent: 20
+    approach_speed_percent: 10
+    gripper_speed: 500
+    gripper_force: 300
+    gripper_timeout_s: 3.0
+    home_joints_deg: [0, 15, 85, 0, 80, 0]
+    tool_down_rpy: [3.14159, 0, 0]
+    lift_height_m: 0.25
+    grasp_depth_m: 0.01
+    tool_frame: ""               # controller tool frame of the gripper, selected at connect
+    baskets: {}                  # name: [x, y, z] release point (base frame), one per category
+  camera:
+    driver: realsense
+    width: 640
+    height: 480
+    fps: 30
+    extrinsics: configs/camera_extrinsics.yaml
+    warmup_frames: 15
+client:
+  timeout_s: 5.0
+  motion_timeout_s: 180.0
+  heartbeat_s: 0.2
+  server_lost_s: 2.0
+loop:
+  strategy: depth-optimal
+  k: 50
+  approach_height_m: 0.12
+  attempts: 10
+  bins: [[0, 40], [40, 80], [80, 120]]

@@ -1,0 +1,114 @@
+"""The sim twin: the PyBullet trial world served as if it were the real arm.
+
+It walks the same ``TrialSchedule`` as ``run_sim.py`` (``scene`` builds the next scene,
+``outcome`` has the world judge the last attempt), so ``run_real.py`` against it gives
+the same trials as ``run_sim.py`` on the same seeds, and every fault of the bridge can be
+rehearsed without hardware. Safety limits apply to it exactly as to the real arm.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from graspall.config import load_config
+from graspall.hal import Observation, PickResult, PlaceResult, RobotError
+from graspall.trials import bin_label
+from real.config import SimDriverConfig
+from real.drivers import Driver
+from real.safety import Safety
+from sim.backend import SimRobot
+from sim.config import TrialConfig, validate_trials
+from sim.rm65b import forward_kinematics
+from sim.trials import Episode, TrialSchedule, TrialWorld, preflight
+
+
+class _GuardedSimRobot(SimRobot):
+    """A ``SimRobot`` whose every joint target passes the server's safety check first."""
+
+    def __init__(self, tw: TrialWorld, rng: np.random.Generator, safety: Safety, realtime: bool):
+        super().__init__(tw, rng)
+        self.safety, self.realtime = safety, realtime
+
+    def _move(self, q: np.ndarray) -> list[list[float]]:
+        self.safety.check_joints(q)
+        return super()._move(q)
+
+
+class SimTwinDriver(Driver):
+    name = "sim"
+    capabilities = ("scene", "outcome")
+
+    def __init__(self, cfg: SimDriverConfig, safety: Safety):
+        self.trials = validate_trials(load_config(TrialConfig, cfg.trials))
+        preflight(self.trials)
+        self.safety = safety
+        self.tw = TrialWorld(self.trials)
+        self.schedule = TrialSchedule(self.tw, lambda tw, rng: _GuardedSimRobot(tw, rng, safety, cfg.realtime))
+        self.episode: Episode | None = None
+
+    @property
+    def robot(self) -> SimRobot:
+        if self.episode is None:
+            raise RobotError("no scene yet: request 'scene' first")
+        return self.episode.robot
+
+    @property
+    def baskets(self) -> list[str]:
+        return list(self.trials.world.scene.categories)
+
+    @property
+    def workspace(self) -> tuple[np.ndarray, np.ndarray] | None:
+        return None if self.episode is None else self.robot.workspace
+
+    def observe(self) -> Observation:
+        return self.robot.observe()
+
+    def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
+        return self.robot.pick(point_base, approach_height_m)  # the server has checked the point
+
+    def place(self, basket: str) -> PlaceResult:
+        return self.robot.place(basket)
+
+    def home(self) -> None:
+        self.robot.home()
+
+    def stop(self) -> None:
+        if self.episode is not None:
+            self.robot.stop()
+
+    def tcp_base(self) -> np.ndarray | None:
+        if self.episode is None:
+            return None
+        return forward_kinematics(self.tw.arm.q, tcp=True)[:3, 3]
+
+    def state(self) -> dict:
+        if self.episode is None:
+            return {"scene": None, "joints_rad": None, "tcp_base": None, "holding": False, "stopped": False}
+        arm = self.tw.arm
+        return {"scene": {"round": self.episode.round, "scene": self.episode.scene},
+                "joints_rad": [float(x) for x in arm.q], "tcp_base": self.tcp_base().tolist(),
+                "holding": not arm.pinch.empty, "stopped": self.robot.stopped}
+
+    def next_scene(self) -> dict:
+        self.episode = self.schedule.next_episode()
+        if self.episode is None:
+            return {"done": True}
+        ep, (lo, hi) = self.episode, self.robot.workspace
+        return {"done": False, "round": ep.round, "scene": ep.scene, "scene_type": ep.scene_type,
+                "bin": bin_label(self.trials.bins, ep.bin), "budget": ep.budget,
+                "workspace": [lo.tolist(), hi.tolist()], "categories": self.baskets,
+                "bins": self.trials.bins, "rounds": self.trials.rounds}
+
+    def outcome(self, report: dict) -> dict:
+        """Count the attempt in its bin and have the world judge it: ``report`` holds luminance, holding, placed, basket."""
+        ep = self.episode
+        if ep is None:
+            raise RobotError("no scene yet: request 'scene' first")
+        b = self.schedule.count(ep, report["luminance"])
+        o = self.tw.judge(ep.robot.last_lifted if report["holding"] else None,
+                          report["basket"] if report["placed"] else None)
+        return {"success": o.success, "reason": o.reason, "lifted": o.garment_category,
+                "inside_fraction": o.inside_fraction, "bin": bin_label(self.trials.bins, b),
+                "round": ep.round, "scene": ep.scene, "scene_type": ep.scene_type}
+
+    def close(self) -> None:
+        self.tw.close()

@@ -1,0 +1,142 @@
+"""The grasp loop on a real arm over the ZeroMQ bridge: ``python run_real.py --endpoint tcp://HOST:PORT --keys DIR``.
+
+The same ``graspall.loop.GraspLoop`` as ``run_sim.py``, driving ``real.client.BridgeRobot``.
+Against the sim twin (``python -m real.server --driver sim``) it walks the twin's trial
+schedule and the twin judges every attempt, so the table matches ``run_sim.py`` on the
+same seeds. Against a real cell it runs ``loop.attempts`` attempts and asks the operator
+whether each garment landed in its basket. ``--dry-run`` observes and predicts but never
+moves; ``--record DIR`` saves every frame, mask, grasp pixel and outcome (for adaptation).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+from graspall import DEFAULT_CHECKPOINT
+from graspall.config import ConfigError, to_dict
+from graspall.hal import RobotError
+from graspall.loop import Attempt, GraspLoop
+from graspall.trials import attempt_row, bin_label, bin_of, print_table, record_attempt, summarise, write_outputs
+from real.client import BridgeClient, BridgeRobot, DryRunRobot
+from real.config import BridgeConfig, load_bridge_config
+from real.keys import KeyFileError
+
+
+def ask_operator(a: Attempt, prompt: Callable[[str], str] = input) -> dict:
+    """The operator's verdict on one attempt (a real cell cannot judge itself)."""
+    if not a.holding:
+        return {"success": False, "reason": a.reason or "nothing was lifted", "lifted": None, "inside_fraction": 0.0}
+    while True:
+        answer = prompt(f"attempt {a.index}: put in the '{a.basket}' basket. Did a {a.basket} land in it? [y/n] ")
+        if answer.strip().lower() in ("y", "yes", "n", "no"):
+            ok = answer.strip().lower().startswith("y")
+            return {"success": ok, "reason": "" if ok else "operator: not in its basket",
+                    "lifted": a.basket if ok else None, "inside_fraction": 1.0 if ok else 0.0}
+
+
+def run_schedule(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path | None, dry_run: bool,
+                 rows: list[dict], layout: dict) -> None:
+    """The sim twin's trial schedule, scene by scene, each attempt judged by the twin; rows grow as it goes."""
+    actor = DryRunRobot(robot) if dry_run else robot
+    while not (scene := robot.next_scene())["done"]:
+        layout.update(bins=scene["bins"], rounds=scene["rounds"])
+        loop = GraspLoop(actor, segmenter, scene["categories"], cfg.loop.strategy, cfg.loop.k, scene["budget"],
+                         cfg.loop.approach_height_m)
+
+        def on_attempt(a: Attempt) -> None:
+            o = robot.outcome(a.luminance, a.holding, a.placed, a.basket)
+            row = attempt_row(o["round"], len(rows), o["scene"], o["scene_type"], o["bin"], a, o)
+            rows.append(row)
+            print(f"attempt {len(rows)}: {row['bin']:>7} {a.basket or '-':>8} -> "
+                  f"{'success' if row['success'] else row['reason']}", flush=True)
+            if record is not None:
+                record_attempt(record, row, a)
+
+        loop.run(on_attempt)
+
+
+def run_cell(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path | None, dry_run: bool,
+             rows: list[dict], layout: dict, prompt: Callable[[str], str] = input) -> None:
+    """A real cell: ``loop.attempts`` attempts on whatever lies in the workspace, judged by the operator."""
+    bins = layout["bins"]
+    loop = GraspLoop(DryRunRobot(robot) if dry_run else robot, segmenter, robot.baskets, cfg.loop.strategy,
+                     cfg.loop.k, cfg.loop.attempts, cfg.loop.approach_height_m)
+
+    def on_attempt(a: Attempt) -> None:
+        o = ({"success": False, "reason": a.reason, "lifted": None, "inside_fraction": 0.0} if dry_run
+             else ask_operator(a, prompt))
+        b = bin_of(a.luminance, bins)
+        row = attempt_row(0, len(rows), 0, "real", "outside the bins" if b is None else bin_label(bins, b), a, o)
+        rows.append(row)
+        print(f"attempt {len(rows)}: luminance {a.luminance:.0f}, {a.basket or '-'}: "
+              f"{'success' if row['success'] else row['reason']}", flush=True)
+        if record is not None:
+            record_attempt(record, row, a)
+
+    loop.run(on_attempt)
+
+
+def main(argv: list[str] | None = None, prompt: Callable[[str], str] = input) -> int:
+    ap = argparse.ArgumentParser(prog="python run_real.py", description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="configs/real.yaml")
+    ap.add_argument("--endpoint", help="the server, tcp://HOST:PORT (default: server.bind of the config)")
+    ap.add_argument("--keys", help="this client's key folder (client.key_secret and the server's server.key)")
+    ap.add_argument("--insecure", action="store_true", help="plain TCP without CURVE (the server must allow it)")
+    ap.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT, help=f"perception model (default {DEFAULT_CHECKPOINT})")
+    ap.add_argument("--dry-run", action="store_true", help="observe and predict, never move the arm")
+    ap.add_argument("--record", metavar="DIR", help="save every attempt's frame, depth, mask, grasp pixel and outcome")
+    ap.add_argument("--attempts", type=int, help="attempts on a real cell (default: loop.attempts)")
+    ap.add_argument("--out", default="runs/real_trials", help="where summary.json, attempts.csv and the plot go")
+    args = ap.parse_args(argv)
+    try:
+        cfg = load_bridge_config(args.config)
+        if args.attempts is not None:
+            if args.attempts < 1:
+                raise ConfigError(f"--attempts: must be a positive count, got {args.attempts}")
+            cfg.loop.attempts = args.attempts
+        if not Path(args.checkpoint).is_file():
+            raise ConfigError(f"--checkpoint: {args.checkpoint} does not exist (train one with python -m graspall.train)")
+        client = BridgeClient(args.endpoint or cfg.server.bind, args.keys, args.insecure, cfg.client)
+    except (ConfigError, KeyFileError, RobotError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    record = Path(args.record) if args.record else None
+    if record is not None:
+        record.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    layout = {"bins": cfg.loop.bins, "rounds": 1}
+    failure = None
+    t0 = time.time()
+    try:
+        robot = BridgeRobot(client)
+        from graspall.model import CheckpointError
+        from graspall.segmenter import ModelSegmenter
+        try:
+            segmenter = ModelSegmenter(args.checkpoint, class_names=robot.baskets)
+        except CheckpointError as exc:
+            raise ConfigError(f"--checkpoint: {exc}") from exc
+        run = run_schedule if "scene" in robot.capabilities else run_cell
+        extra = {"prompt": prompt} if run is run_cell else {}
+        run(robot, segmenter, cfg, record, args.dry_run, rows, layout, **extra)
+    except (ConfigError, RobotError) as exc:
+        failure = str(exc)
+        print(f"error: {exc}", file=sys.stderr)
+    finally:
+        client.close()
+    if failure is not None and not rows:
+        return 2
+    # An interrupted run still writes what it did, marked as such: no attempt is lost.
+    summary = summarise(rows, layout["bins"], layout["rounds"])
+    meta = {"perception": args.checkpoint, "endpoint": client.endpoint, "dry_run": args.dry_run,
+            "interrupted": failure, "wall_s": round(time.time() - t0, 1), "config": to_dict(cfg)}
+    write_outputs(Path(args.out), rows, summary, layout["bins"], f"{args.checkpoint} over the bridge", meta)
+    print_table(summary)
+    print(f"\nwrote {args.out}/summary.json, attempts.csv, success_vs_luminance.png in {meta['wall_s']} s")
+    return 2 if failure else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
