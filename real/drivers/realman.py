@@ -1,0 +1,204 @@
+"""The RM65-B through Realman's official SDK (PyPI ``robotic-arm``), with an RGB-D camera beside it.
+
+Units at the SDK boundary follow ../shared/reference/rm65b.md: joints in degrees, poses as
+``[x, y, z (m), rx, ry, rz (rad)]`` of the tool frame (set the gripper's tool frame on the
+controller, or name it in ``driver.realman.tool_frame``), speeds in percent, gripper
+values 1-1000. Every joint target is solved offline with the SDK's own inverse
+kinematics and passed through the server's safety check before the arm is asked to move.
+A pick closes the gripper under force control; something is held when the fingers stop
+on it (gripper mode 6) rather than closing fully. ``stop`` calls the controller's fastest
+stop; the driver then refuses motion until ``home``.
+"""
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from graspall.hal import Observation, PickResult, PlaceResult, RobotError, StoppedError, UnknownBasketError
+from real.config import CameraConfig, RealmanConfig
+from real.drivers import Driver
+from real.safety import Refused, Safety
+
+RETURN_CODES = {1: "the controller refused the command (bad parameter or arm state)", -1: "sending to the controller failed",
+                -2: "no reply from the controller (receive failed or timed out)", -3: "the controller's reply could not be parsed",
+                -4: "device check failed", -5: "single-thread mode timed out"}
+GRIPPER_STOPPED_ON_OBJECT = 6  # rm_gripper_state_t.mode: closing stopped by force control
+
+
+def describe(code: int) -> str:
+    return RETURN_CODES.get(code, f"unknown return code {code}")
+
+
+def load_extrinsics(path: str | Path) -> np.ndarray:
+    """T_base_cam (4, 4) from the file ``python -m real.calibrate`` writes."""
+    p = Path(path)
+    if not p.is_file():
+        raise RobotError(f"camera extrinsics {p} not found: calibrate first with python -m real.calibrate")
+    data = yaml.safe_load(p.read_text()) or {}
+    T = np.array(data.get("T_base_cam", []), dtype=float)
+    if T.shape != (4, 4) or not np.allclose(T[3], [0, 0, 0, 1]) or not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-4):
+        raise RobotError(f"{p}: field 'T_base_cam' must be a 4 x 4 rigid transform, got {data.get('T_base_cam')!r}")
+    return T
+
+
+def _sdk_arm(cfg: RealmanConfig):
+    from Robotic_Arm.rm_robot_interface import RoboticArm, rm_thread_mode_e
+    arm = RoboticArm(rm_thread_mode_e.RM_TRIPLE_MODE_E)
+    handle = arm.rm_create_robot_arm(cfg.ip, cfg.port)
+    if handle.id == -1:
+        raise RobotError(f"cannot reach the RM65-B controller at {cfg.ip}:{cfg.port} (driver.realman.ip / port)")
+    return arm
+
+
+def _sdk_algo():
+    from Robotic_Arm.rm_robot_interface import Algo, rm_force_type_e, rm_robot_arm_model_e
+    return Algo(rm_robot_arm_model_e.RM_MODEL_RM_65_E, rm_force_type_e.RM_MODEL_RM_B_E)
+
+
+class RealmanDriver(Driver):
+    name = "realman"
+
+    def __init__(self, cfg: RealmanConfig, camera_cfg: CameraConfig, safety: Safety, arm=None, camera=None, algo=None):
+        self.cfg, self.safety = cfg, safety
+        for key in ("speed_percent", "approach_speed_percent"):
+            safety.check_speed(getattr(cfg, key))
+        self._baskets = {name: self._basket_point(name, p) for name, p in cfg.baskets.items()}
+        if not self._baskets:
+            raise RobotError("driver.realman.baskets is empty: give each category's release point [x, y, z] (base frame, m)")
+        self.T_base_cam = load_extrinsics(camera_cfg.extrinsics)
+        self.arm = arm if arm is not None else _sdk_arm(cfg)
+        self.algo = algo if algo is not None else _sdk_algo()
+        if camera is None:
+            from real.drivers.camera import make_camera
+            camera = make_camera(camera_cfg)
+        self.camera = camera
+        self._stopped = threading.Event()
+        if cfg.tool_frame:
+            self._ok(self.arm.rm_change_tool_frame(cfg.tool_frame), f"select tool frame '{cfg.tool_frame}'")
+
+    @staticmethod
+    def _basket_point(name: str, p) -> np.ndarray:
+        if not isinstance(p, (list, tuple)) or len(p) != 3 or not all(isinstance(x, (int, float)) for x in p):
+            raise RobotError(f"driver.realman.baskets.{name}: expected [x, y, z] metres, got {p!r}")
+        return np.array(p, dtype=float)
+
+    # --- the interface -------------------------------------------------------------------------------
+    @property
+    def baskets(self) -> list[str]:
+        return list(self._baskets)
+
+    @property
+    def workspace(self) -> tuple[np.ndarray, np.ndarray] | None:
+        c = self.cfg
+        if c.workspace_min_m is None or c.workspace_max_m is None:
+            return None
+        return np.array(c.workspace_min_m, float), np.array(c.workspace_max_m, float)
+
+    def observe(self) -> Observation:
+        rgb, depth, K, stamp = self.camera.frame()
+        return Observation(rgb, depth, K, self.T_base_cam.copy(), stamp)
+
+    def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
+        p = np.asarray(point_base, dtype=float)
+        poses = {"above": self._pose(p + [0, 0, approach_height_m]), "at": self._pose(p - [0, 0, self.cfg.grasp_depth_m]),
+                 "lift": self._pose(p + [0, 0, self.cfg.lift_height_m])}
+        try:
+            path = self._plan(list(poses.values()))
+        except Refused as exc:
+            return PickResult(False, f"unreachable: {exc}")
+        c, a = self.cfg, self.arm
+        fast, slow = self._speed(c.speed_percent), self._speed(c.approach_speed_percent)
+        self._run("open the gripper", a.rm_set_gripper_release, c.gripper_speed, True, self._gripper_timeout())
+        self._run("move above the grasp point", a.rm_movej_p, poses["above"], fast, 0, 0, 1)
+        self._run("descend", a.rm_movel, poses["at"], slow, 0, 0, 1)
+        self._run("close the gripper", a.rm_set_gripper_pick_on, c.gripper_speed, c.gripper_force, True,
+                  self._gripper_timeout())
+        self._run("lift", a.rm_movel, poses["lift"], fast, 0, 0, 1)
+        holding = self._gripper_mode() == GRIPPER_STOPPED_ON_OBJECT
+        return PickResult(holding, "" if holding else "nothing between the fingers", path)
+
+    def place(self, basket: str) -> PlaceResult:
+        if basket not in self._baskets:
+            raise UnknownBasketError(f"no basket named '{basket}'; this cell has {self.baskets}")
+        over = self._pose(self._baskets[basket])
+        try:
+            self._plan([over])
+        except Refused as exc:
+            return PlaceResult(False, basket, f"basket unreachable: {exc}")
+        self._run(f"carry to the {basket} basket", self.arm.rm_movej_p, over, self._speed(self.cfg.speed_percent), 0, 0, 1)
+        self._run("release", self.arm.rm_set_gripper_release, self.cfg.gripper_speed, True, self._gripper_timeout())
+        return PlaceResult(True, basket)
+
+    def home(self) -> None:
+        self._stopped.clear()
+        q = np.deg2rad(self.cfg.home_joints_deg)
+        self.safety.check_joints(q, "home pose")
+        self._run("go home", self.arm.rm_movej, list(self.cfg.home_joints_deg), self._speed(self.cfg.speed_percent), 0, 0, 1)
+
+    def stop(self) -> None:
+        self._stopped.set()  # first, so that a move this interrupts reports "stopped", not a failure
+        code = self.arm.rm_set_arm_stop()
+        if code != 0:
+            raise RobotError(f"stop: {describe(code)} - use the emergency stop")
+
+    def state(self) -> dict:
+        code, s = self.arm.rm_get_current_arm_state()
+        if code != 0:
+            raise RobotError(f"arm state: {describe(code)}")
+        return {"joints_rad": np.deg2rad(s["joint"][:6]).tolist(), "tcp_base": list(s["pose"][:3]),
+                "pose": list(s["pose"]), "stopped": self._stopped.is_set(), "error": s.get("err")}
+
+    def tcp_base(self) -> np.ndarray | None:
+        return np.array(self.state()["tcp_base"], dtype=float)
+
+    def close(self) -> None:
+        self.camera.close()
+        self.arm.rm_delete_robot_arm()
+
+    # --- helpers -------------------------------------------------------------------------------------
+    def _pose(self, p: np.ndarray) -> list[float]:
+        return [float(p[0]), float(p[1]), float(p[2]), *map(float, self.cfg.tool_down_rpy)]
+
+    def _plan(self, poses: list[list[float]]) -> list[list[float]]:
+        """Joint solutions (rad) for each pose in turn, each checked against the safety limits."""
+        q = self.state()["joints_rad"]
+        path = []
+        from Robotic_Arm.rm_robot_interface import rm_inverse_kinematics_params_t
+        for pose in poses:
+            code, q_deg = self.algo.rm_algo_inverse_kinematics(
+                rm_inverse_kinematics_params_t(list(np.rad2deg(q)), pose, 1))
+            if code != 0:
+                raise Refused(f"no inverse-kinematics solution for pose {np.round(pose, 3).tolist()} (code {code})")
+            q = np.deg2rad(q_deg[:6])
+            self.safety.check_joints(q)
+            path.append(q.tolist())
+        return path
+
+    def _speed(self, percent: float) -> int:
+        self.safety.check_speed(percent)
+        return max(1, int(round(percent)))
+
+    def _gripper_timeout(self) -> int:
+        return int(round(self.cfg.gripper_timeout_s))
+
+    def _gripper_mode(self) -> int:
+        code, s = self.arm.rm_get_gripper_state()
+        if code != 0:
+            raise RobotError(f"gripper state: {describe(code)}")
+        return int(s["mode"])
+
+    def _ok(self, code: int, what: str) -> None:
+        if code != 0:
+            raise RobotError(f"{what}: {describe(code)}")
+
+    def _run(self, what: str, command, *args) -> None:
+        """One blocking SDK command, never issued after a stop; one that a stop cut short reports the stop."""
+        if self._stopped.is_set():
+            raise StoppedError(f"{what}: the arm was stopped; home() to resume")
+        code = command(*args)
+        if self._stopped.is_set():
+            raise StoppedError(f"{what}: the arm was stopped; home() to resume")
+        self._ok(code, what)

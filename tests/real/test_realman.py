@@ -1,0 +1,178 @@
+"""The RM65-B driver against a recording stand-in for the controller, with the SDK's own offline kinematics."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from graspall.config import ConfigError
+from graspall.hal import RobotError, StoppedError
+from real.config import BridgeConfig, CameraConfig, RealmanConfig, SafetyConfig, validate
+from real.drivers.realman import RealmanDriver
+from real.safety import Refused, Safety
+
+pytest.importorskip("Robotic_Arm")
+from Robotic_Arm.rm_robot_interface import Algo, rm_force_type_e, rm_robot_arm_model_e  # noqa: E402
+
+ALGO = Algo(rm_robot_arm_model_e.RM_MODEL_RM_65_E, rm_force_type_e.RM_MODEL_RM_B_E)
+HOME = [0.0, 15.0, 85.0, 0.0, 80.0, 0.0]
+
+
+class RecordingArm:
+    """Answers like a connected controller: joints follow the commanded poses (offline IK), calls are recorded."""
+
+    def __init__(self, gripper_mode: int = 6):
+        self.joint, self.calls, self.gripper_mode = list(HOME), [], gripper_mode
+        self.codes: dict[str, int] = {}
+        self.during: dict[str, callable] = {}  # call name -> side effect while it "runs"
+
+    def _do(self, name, *args):
+        self.calls.append((name, *args))
+        if name in self.during:
+            self.during[name]()
+        return self.codes.get(name, 0)
+
+    def _go(self, pose):
+        from Robotic_Arm.rm_robot_interface import rm_inverse_kinematics_params_t
+        code, q = ALGO.rm_algo_inverse_kinematics(rm_inverse_kinematics_params_t(self.joint, pose, 1))
+        if code == 0:
+            self.joint = list(q[:6])
+
+    def rm_movej_p(self, pose, v, r, connect, block):
+        code = self._do("movej_p", pose, v)
+        self._go(pose)
+        return code
+
+    def rm_movel(self, pose, v, r, connect, block):
+        code = self._do("movel", pose, v)
+        self._go(pose)
+        return code
+
+    def rm_movej(self, joint, v, r, connect, block):
+        self.joint = list(joint)
+        return self._do("movej", joint, v)
+
+    def rm_set_gripper_release(self, speed, block, timeout):
+        return self._do("release", speed)
+
+    def rm_set_gripper_pick_on(self, speed, force, block, timeout):
+        return self._do("pick_on", speed, force)
+
+    def rm_get_gripper_state(self):
+        return 0, {"mode": self.gripper_mode}
+
+    def rm_get_current_arm_state(self):
+        return 0, {"joint": self.joint, "pose": ALGO.rm_algo_forward_kinematics(self.joint, 1), "err": {}}
+
+    def rm_set_arm_stop(self):
+        return self._do("stop")
+
+    def rm_change_tool_frame(self, name):
+        return self._do("tool_frame", name)
+
+    def rm_delete_robot_arm(self):
+        return 0
+
+
+class StillCamera:
+    def frame(self):
+        return np.zeros((4, 4, 3), np.uint8), np.ones((4, 4), np.float32), np.eye(3), 0.0
+
+    def close(self):
+        pass
+
+
+@pytest.fixture
+def extrinsics(tmp_path):
+    path = tmp_path / "extrinsics.yaml"
+    T = np.eye(4)
+    T[:3, 3] = [0.4, 0.0, 1.2]
+    path.write_text(yaml.safe_dump({"T_base_cam": T.tolist()}))
+    return str(path)
+
+
+def make(extrinsics, arm=None, safety=None, **cfg):
+    rc = RealmanConfig(baskets={"top": [0.0, -0.35, 0.2], "sock": [0.0, 0.35, 0.2]}, **cfg)
+    return RealmanDriver(rc, CameraConfig(extrinsics=extrinsics), Safety(safety or SafetyConfig()),
+                         arm=arm or RecordingArm(), camera=StillCamera(), algo=ALGO)
+
+
+def motions(arm):
+    return [c[0] for c in arm.calls]
+
+
+def test_a_pick_opens_approaches_descends_slowly_closes_and_lifts(extrinsics):
+    arm = RecordingArm()
+    d = make(extrinsics, arm, speed_percent=20, approach_speed_percent=5)
+    r = d.pick(np.array([0.35, 0.0, 0.05]), approach_height_m=0.12)
+    assert r.holding and len(r.joint_path) == 3
+    assert motions(arm) == ["release", "movej_p", "movel", "pick_on", "movel"]
+    above, at, lift = arm.calls[1][1], arm.calls[2][1], arm.calls[4][1]
+    assert above[:3] == pytest.approx([0.35, 0.0, 0.17]) and arm.calls[1][2] == 20
+    assert at[:3] == pytest.approx([0.35, 0.0, 0.04]) and arm.calls[2][2] == 5  # 1 cm into the cloth, slowly
+    assert lift[2] == pytest.approx(0.30) and above[3:] == pytest.approx([3.14159, 0, 0])
+
+
+def test_fingers_that_close_fully_hold_nothing(extrinsics):
+    d = make(extrinsics, RecordingArm(gripper_mode=2))
+    r = d.pick(np.array([0.35, 0.0, 0.05]))
+    assert not r.holding and r.reason == "nothing between the fingers"
+
+
+def test_a_controller_error_names_the_step_and_stops_the_sequence(extrinsics):
+    arm = RecordingArm()
+    arm.codes["movej_p"] = -2
+    d = make(extrinsics, arm)
+    with pytest.raises(RobotError, match="move above the grasp point: no reply from the controller"):
+        d.pick(np.array([0.35, 0.0, 0.05]))
+    assert motions(arm) == ["release", "movej_p"]  # never descended
+
+
+def test_a_stop_during_a_move_is_a_stop_and_no_motion_follows_until_home(extrinsics):
+    arm = RecordingArm()
+    d = make(extrinsics, arm)
+    arm.during["movej_p"] = d.stop  # the server's stop arriving while the blocking move runs
+    arm.codes["movej_p"] = 1  # the controller cuts the move short
+    with pytest.raises(StoppedError):
+        d.pick(np.array([0.35, 0.0, 0.05]))
+    n = len(arm.calls)
+    with pytest.raises(StoppedError):
+        d.place("top")
+    assert len(arm.calls) == n  # nothing was sent to the arm
+    d.home()
+    assert motions(arm)[-1] == "movej" and not d.state()["stopped"]
+
+
+def test_joint_targets_beyond_the_safety_limits_are_refused_before_moving(extrinsics):
+    arm = RecordingArm()
+    tight = SafetyConfig(joint_limits_deg=[178, 30, 135, 178, 128, 360])  # shoulder held within 30 degrees
+    d = make(extrinsics, arm, safety=tight)
+    r = d.pick(np.array([0.35, 0.0, 0.05]))
+    assert not r.holding and "joint_2" in r.reason
+    assert arm.calls == []
+    assert not d.pick(np.array([0.95, 0.0, 0.1])).holding  # beyond the reach: no IK solution, no motion
+    assert arm.calls == []
+
+
+def test_configuration_faults_are_named(extrinsics, tmp_path):
+    with pytest.raises(RobotError, match="real.calibrate"):
+        make(str(tmp_path / "missing.yaml"))
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({"T_base_cam": [[1, 0], [0, 1]]}))
+    with pytest.raises(RobotError, match="T_base_cam"):
+        make(str(bad))
+    with pytest.raises(Refused, match="max_speed_percent"):
+        make(extrinsics, speed_percent=80)
+    with pytest.raises(RobotError, match="baskets.top"):
+        RealmanDriver(RealmanConfig(baskets={"top": [0, 1]}), CameraConfig(extrinsics=extrinsics),
+                      Safety(SafetyConfig()), arm=RecordingArm(), camera=StillCamera(), algo=ALGO)
+    cfg = BridgeConfig()
+    cfg.driver.realman.speed_percent = 70
+    with pytest.raises(ConfigError, match="driver.realman.speed_percent"):
+        validate(cfg)
+
+
+def test_the_tool_frame_is_selected_at_connect(extrinsics):
+    arm = RecordingArm()
+    make(extrinsics, arm, tool_frame="gripper")
+    assert arm.calls == [("tool_frame", "gripper")]
