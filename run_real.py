@@ -37,6 +37,15 @@ def ask_operator(a: Attempt, prompt: Callable[[str], str] = input) -> dict:
                     "lifted": a.basket if ok else None, "inside_fraction": 1.0 if ok else 0.0}
 
 
+def _keep(rows: list[dict], row: dict, a: Attempt, record: Path | None) -> None:
+    """Add one attempt's row, say it, and with --record save its frames at once (nothing waits for the end)."""
+    rows.append(row)
+    print(f"attempt {len(rows)}: luminance {a.luminance:.0f}, bin {row['bin']}, {a.basket or '-'}: "
+          f"{'success' if row['success'] else row['reason']}", flush=True)
+    if record is not None:
+        record_attempt(record, row, a)
+
+
 def run_schedule(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path | None, dry_run: bool,
                  rows: list[dict], layout: dict) -> None:
     """The sim twin's trial schedule, scene by scene, each attempt judged by the twin; rows grow as it goes."""
@@ -48,12 +57,7 @@ def run_schedule(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path 
 
         def on_attempt(a: Attempt) -> None:
             o = robot.outcome(a.luminance, a.holding, a.placed, a.basket)
-            row = attempt_row(o["round"], len(rows), o["scene"], o["scene_type"], o["bin"], a, o)
-            rows.append(row)
-            print(f"attempt {len(rows)}: {row['bin']:>7} {a.basket or '-':>8} -> "
-                  f"{'success' if row['success'] else row['reason']}", flush=True)
-            if record is not None:
-                record_attempt(record, row, a)
+            _keep(rows, attempt_row(o["round"], len(rows), o["scene"], o["scene_type"], o["bin"], a, o), a, record)
 
         loop.run(on_attempt)
 
@@ -69,12 +73,8 @@ def run_cell(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path | No
         o = ({"success": False, "reason": a.reason, "lifted": None, "inside_fraction": 0.0} if dry_run
              else ask_operator(a, prompt))
         b = bin_of(a.luminance, bins)
-        row = attempt_row(0, len(rows), 0, "real", "outside the bins" if b is None else bin_label(bins, b), a, o)
-        rows.append(row)
-        print(f"attempt {len(rows)}: luminance {a.luminance:.0f}, {a.basket or '-'}: "
-              f"{'success' if row['success'] else row['reason']}", flush=True)
-        if record is not None:
-            record_attempt(record, row, a)
+        _keep(rows, attempt_row(0, len(rows), 0, "real", "outside the bins" if b is None else bin_label(bins, b), a, o),
+              a, record)
 
     loop.run(on_attempt)
 

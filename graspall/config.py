@@ -20,6 +20,12 @@ class ConfigError(ValueError):
     """A configuration value or key is wrong; the message names the key and what is allowed."""
 
 
+def require(ok: bool, key: str, message: str) -> None:
+    """Raise ``ConfigError`` naming ``key`` unless ``ok``: the one way validators state a rule."""
+    if not ok:
+        raise ConfigError(f"{key}: {message}")
+
+
 def from_dict(cls: type[T], data: dict[str, Any] | None, where: str = "") -> T:
     """Build dataclass ``cls`` from ``data``, recursing into nested dataclass fields.
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from graspall.config import ConfigError, load_config
+from graspall.config import load_config, require
 
 RM65B_JOINT_LIMITS_DEG = [178.0, 130.0, 135.0, 178.0, 128.0, 360.0]
 
@@ -103,35 +103,30 @@ class BridgeConfig:
     loop: LoopConfig = field(default_factory=LoopConfig)
 
 
-def _require(ok: bool, key: str, message: str) -> None:
-    if not ok:
-        raise ConfigError(f"{key}: {message}")
-
-
 def validate(cfg: BridgeConfig) -> BridgeConfig:
     s, c = cfg.safety, cfg.client
-    _require(len(s.workspace_min_m) == 3 and len(s.workspace_max_m) == 3
+    require(len(s.workspace_min_m) == 3 and len(s.workspace_max_m) == 3
              and all(lo < hi for lo, hi in zip(s.workspace_min_m, s.workspace_max_m)),
              "safety.workspace_min_m / workspace_max_m", f"must be 3-vectors with min < max, got "
              f"{s.workspace_min_m} / {s.workspace_max_m}")
-    _require(len(s.approach_height_m) == 2 and 0 <= s.approach_height_m[0] < s.approach_height_m[1],
+    require(len(s.approach_height_m) == 2 and 0 <= s.approach_height_m[0] < s.approach_height_m[1],
              "safety.approach_height_m", f"must be [low, high] metres, got {s.approach_height_m}")
-    _require(s.max_step_m > 0, "safety.max_step_m", f"must be positive, got {s.max_step_m}")
-    _require(len(s.joint_limits_deg) == 6 and all(0 < x <= hw for x, hw in zip(s.joint_limits_deg, RM65B_JOINT_LIMITS_DEG)),
+    require(s.max_step_m > 0, "safety.max_step_m", f"must be positive, got {s.max_step_m}")
+    require(len(s.joint_limits_deg) == 6 and all(0 < x <= hw for x, hw in zip(s.joint_limits_deg, RM65B_JOINT_LIMITS_DEG)),
              "safety.joint_limits_deg", f"must be 6 limits within the controller's {RM65B_JOINT_LIMITS_DEG}, "
              f"got {s.joint_limits_deg}")
-    _require(0 < s.max_speed_percent <= 100, "safety.max_speed_percent", f"must be in (0, 100], got {s.max_speed_percent}")
+    require(0 < s.max_speed_percent <= 100, "safety.max_speed_percent", f"must be in (0, 100], got {s.max_speed_percent}")
     r = cfg.driver.realman
     for key in ("speed_percent", "approach_speed_percent"):
         v = getattr(r, key)
-        _require(0 < v <= s.max_speed_percent, f"driver.realman.{key}",
+        require(0 < v <= s.max_speed_percent, f"driver.realman.{key}",
                  f"{v} % is above safety.max_speed_percent ({s.max_speed_percent} %) or not positive")
-    _require(cfg.driver.name in ("sim", "realman"), "driver.name", f"unknown driver '{cfg.driver.name}'; allowed: sim, realman")
-    _require(cfg.server.heartbeat_timeout_s > 0, "server.heartbeat_timeout_s", "must be positive")
-    _require(0 < c.heartbeat_s < cfg.server.heartbeat_timeout_s, "client.heartbeat_s",
+    require(cfg.driver.name in ("sim", "realman"), "driver.name", f"unknown driver '{cfg.driver.name}'; allowed: sim, realman")
+    require(cfg.server.heartbeat_timeout_s > 0, "server.heartbeat_timeout_s", "must be positive")
+    require(0 < c.heartbeat_s < cfg.server.heartbeat_timeout_s, "client.heartbeat_s",
              f"must be positive and shorter than server.heartbeat_timeout_s ({cfg.server.heartbeat_timeout_s}), "
              f"or the watchdog would stop every motion")
-    _require(c.timeout_s > 0 and c.motion_timeout_s > 0 and c.server_lost_s > c.heartbeat_s,
+    require(c.timeout_s > 0 and c.motion_timeout_s > 0 and c.server_lost_s > c.heartbeat_s,
              "client", "timeouts must be positive and server_lost_s longer than heartbeat_s")
     return cfg
 

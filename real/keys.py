@@ -29,26 +29,18 @@ class KeyFileError(ValueError):
     """A key file is missing or is not what it should be; the message names the file."""
 
 
-def _public(path: Path) -> bytes:
+def _load(path: Path, secret: bool) -> tuple[bytes, bytes | None]:
+    """(public, secret) from a certificate file; ``secret`` demands the secret half be there."""
+    kind = "secret" if secret else "public"
     if not path.is_file():
-        raise KeyFileError(f"public key file {path} does not exist")
+        raise KeyFileError(f"{kind} key file {path} does not exist")
     try:
-        public, _ = zmq.auth.load_certificate(path)
+        public, secret_key = zmq.auth.load_certificate(path)
     except (ValueError, OSError) as exc:
         raise KeyFileError(f"{path} is not a ZeroMQ certificate file ({exc})") from None
-    return public
-
-
-def _pair(path_secret: Path) -> tuple[bytes, bytes]:
-    if not path_secret.is_file():
-        raise KeyFileError(f"secret key file {path_secret} does not exist")
-    try:
-        public, secret = zmq.auth.load_certificate(path_secret)
-    except (ValueError, OSError) as exc:
-        raise KeyFileError(f"{path_secret} is not a ZeroMQ certificate file ({exc})") from None
-    if secret is None:
-        raise KeyFileError(f"{path_secret} holds no secret key (it is a public key file)")
-    return public, secret
+    if secret and secret_key is None:
+        raise KeyFileError(f"{path} holds no secret key (it is a public key file)")
+    return public, secret_key
 
 
 def _create(directory: Path, name: str) -> None:
@@ -64,15 +56,15 @@ def server_keys(directory: str | Path) -> tuple[bytes, bytes, Path, bool]:
     if created:
         _create(d, SERVER_NAME)
     (d / ALLOWED).mkdir(parents=True, exist_ok=True)
-    public, secret = _pair(d / f"{SERVER_NAME}.key_secret")
+    public, secret = _load(d / f"{SERVER_NAME}.key_secret", secret=True)
     return public, secret, d / ALLOWED, created
 
 
 def client_keys(directory: str | Path) -> tuple[bytes, bytes, bytes]:
     """(client public, client secret, server public) from a client's key folder."""
     d = Path(directory).expanduser()
-    public, secret = _pair(d / f"{CLIENT_NAME}.key_secret")
-    return public, secret, _public(d / f"{SERVER_NAME}.key")
+    public, secret = _load(d / f"{CLIENT_NAME}.key_secret", secret=True)
+    return public, secret, _load(d / f"{SERVER_NAME}.key", secret=False)[0]
 
 
 def make_client(out: str | Path) -> Path:
@@ -86,7 +78,7 @@ def make_client(out: str | Path) -> Path:
 def allow(server_dir: str | Path, client_public: str | Path, name: str | None = None) -> Path:
     """Put a client's public key on the server's allow-list (the server picks it up within a second)."""
     src = Path(client_public).expanduser()
-    _public(src)
+    _load(src, secret=False)
     if src.name.endswith(".key_secret"):
         raise KeyFileError(f"{src} is a secret key; give the client's public .key file")
     allowed = Path(server_dir).expanduser() / ALLOWED

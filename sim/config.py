@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from graspall.config import ConfigError, from_dict, load_config
+from graspall.config import ConfigError, from_dict, load_config, require
 
 GARMENT_CATEGORIES: tuple[str, ...] = (
     "top", "trousers", "brief", "skirt", "sock", "glove", "hat", "tie", "scarf",
@@ -110,87 +110,82 @@ class SimConfig:
     depth_noise: DepthNoiseConfig = field(default_factory=DepthNoiseConfig)
 
 
-def _require(ok: bool, key: str, message: str) -> None:
-    if not ok:
-        raise ConfigError(f"{key}: {message}")
-
-
 def _range(values: list[float], key: str, low: float, high: float) -> None:
-    _require(len(values) == 2, key, f"expected [min, max], got {values}")
-    _require(low <= values[0] <= values[1] <= high, key,
+    require(len(values) == 2, key, f"expected [min, max], got {values}")
+    require(low <= values[0] <= values[1] <= high, key,
              f"expected {low} <= min <= max <= {high}, got {values}")
 
 
 def validate(cfg: SimConfig) -> SimConfig:
     """Raise ``ConfigError`` naming the first impossible value; return ``cfg`` unchanged otherwise."""
     s, c, l, n, d = cfg.scene, cfg.camera, cfg.lighting, cfg.sensor, cfg.dataset
-    _require(d.scenes > 0, "dataset.scenes", f"must be a positive count, got {d.scenes}")
-    _require(0.0 <= d.test_fraction < 1.0, "dataset.test_fraction", f"must be in [0, 1), got {d.test_fraction}")
-    _require(len(s.types) > 0, "scene.types", f"must name at least one of {list(SCENE_TYPES)}")
+    require(d.scenes > 0, "dataset.scenes", f"must be a positive count, got {d.scenes}")
+    require(0.0 <= d.test_fraction < 1.0, "dataset.test_fraction", f"must be in [0, 1), got {d.test_fraction}")
+    require(len(s.types) > 0, "scene.types", f"must name at least one of {list(SCENE_TYPES)}")
     for i, t in enumerate(s.types):
-        _require(t in SCENE_TYPES, f"scene.types[{i}]", f"unknown scene type '{t}'; allowed: {list(SCENE_TYPES)}")
-    _require(len(s.categories) > 0, "scene.categories", f"must name at least one of {list(GARMENT_CATEGORIES)}")
+        require(t in SCENE_TYPES, f"scene.types[{i}]", f"unknown scene type '{t}'; allowed: {list(SCENE_TYPES)}")
+    require(len(s.categories) > 0, "scene.categories", f"must name at least one of {list(GARMENT_CATEGORIES)}")
     for i, cat in enumerate(s.categories):
-        _require(cat in GARMENT_CATEGORIES, f"scene.categories[{i}]",
+        require(cat in GARMENT_CATEGORIES, f"scene.categories[{i}]",
                  f"unknown category '{cat}'; allowed: {list(GARMENT_CATEGORIES)}")
-    _require(len(set(s.categories)) == len(s.categories), "scene.categories", "lists a category twice")
-    _require(s.garments_min > 0, "scene.garments_min", f"must be a positive count, got {s.garments_min}")
-    _require(s.garments_max >= s.garments_min, "scene.garments_max",
+    require(len(set(s.categories)) == len(s.categories), "scene.categories", "lists a category twice")
+    require(s.garments_min > 0, "scene.garments_min", f"must be a positive count, got {s.garments_min}")
+    require(s.garments_max >= s.garments_min, "scene.garments_max",
              f"must be >= scene.garments_min ({s.garments_min}), got {s.garments_max}")
-    _require(s.garments_max <= 8, "scene.garments_max", f"at most 8 garments fit the work surface, got {s.garments_max}")
+    require(s.garments_max <= 8, "scene.garments_max", f"at most 8 garments fit the work surface, got {s.garments_max}")
     _range(s.drop_height_m, "scene.drop_height_m", 0.0, 1.0)
-    _require(0 <= s.max_tilt_deg <= 90, "scene.max_tilt_deg", f"must be in [0, 90], got {s.max_tilt_deg}")
-    _require(0 <= s.fold_probability <= 1, "scene.fold_probability", f"must be in [0, 1], got {s.fold_probability}")
-    _require(0 < s.physics_dt <= 1 / 120, "scene.physics_dt",
+    require(0 <= s.max_tilt_deg <= 90, "scene.max_tilt_deg", f"must be in [0, 90], got {s.max_tilt_deg}")
+    require(0 <= s.fold_probability <= 1, "scene.fold_probability", f"must be in [0, 1], got {s.fold_probability}")
+    require(0 < s.physics_dt <= 1 / 120, "scene.physics_dt",
              f"must be in (0, 1/120] s (coarser steps let cloth sink), got {s.physics_dt}")
-    _require(0 < s.settle_min_s <= s.settle_max_s, "scene.settle_max_s",
+    require(0 < s.settle_min_s <= s.settle_max_s, "scene.settle_max_s",
              f"need 0 < settle_min_s <= settle_max_s, got {s.settle_min_s}, {s.settle_max_s}")
-    _require(s.settle_speed_mps > 0, "scene.settle_speed_mps", f"must be positive, got {s.settle_speed_mps}")
-    _require(s.setup_retries >= 0, "scene.setup_retries", f"must be >= 0, got {s.setup_retries}")
-    _require(s.furniture_jitter_m >= 0, "scene.furniture_jitter_m", f"must be >= 0, got {s.furniture_jitter_m}")
+    require(s.settle_speed_mps > 0, "scene.settle_speed_mps", f"must be positive, got {s.settle_speed_mps}")
+    require(s.setup_retries >= 0, "scene.setup_retries", f"must be >= 0, got {s.setup_retries}")
+    require(s.furniture_jitter_m >= 0, "scene.furniture_jitter_m", f"must be >= 0, got {s.furniture_jitter_m}")
 
-    _require(16 <= c.size <= 2048, "camera.size", f"must be an image side in [16, 2048] px, got {c.size}")
-    _require(1.0 <= c.fov_deg <= 150.0, "camera.fov_deg", f"must be in [1, 150] degrees, got {c.fov_deg}")
-    _require(c.near_m > 0, "camera.near_m", f"must be positive, got {c.near_m}")
-    _require(c.far_m > c.near_m, "camera.far_m", f"must exceed camera.near_m ({c.near_m}), got {c.far_m}")
-    _require(c.far_m * 1000 <= 65535, "camera.far_m", f"must be <= 65.535 m to fit uint16 mm depth, got {c.far_m}")
-    _require(len(c.offset_m) == 2 and len(c.target_offset_m) == 2, "camera.offset_m",
+    require(16 <= c.size <= 2048, "camera.size", f"must be an image side in [16, 2048] px, got {c.size}")
+    require(1.0 <= c.fov_deg <= 150.0, "camera.fov_deg", f"must be in [1, 150] degrees, got {c.fov_deg}")
+    require(c.near_m > 0, "camera.near_m", f"must be positive, got {c.near_m}")
+    require(c.far_m > c.near_m, "camera.far_m", f"must exceed camera.near_m ({c.near_m}), got {c.far_m}")
+    require(c.far_m * 1000 <= 65535, "camera.far_m", f"must be <= 65.535 m to fit uint16 mm depth, got {c.far_m}")
+    require(len(c.offset_m) == 2 and len(c.target_offset_m) == 2, "camera.offset_m",
              "offset_m and target_offset_m are [x, y] pairs")
-    _require(len(c.up) == 3, "camera.up", f"expected [x, y, z], got {c.up}")
+    require(len(c.up) == 3, "camera.up", f"expected [x, y, z], got {c.up}")
     # The camera must be above the work surface (furniture tops are below 1 m) and the up
     # vector must not be parallel to the viewing direction, or the view is undefined.
-    _require(1.0 < c.height_m <= 5.0, "camera.height_m", f"must be in (1, 5] m, above the furniture, got {c.height_m}")
+    require(1.0 < c.height_m <= 5.0, "camera.height_m", f"must be in (1, 5] m, above the furniture, got {c.height_m}")
     view = [c.target_offset_m[0] - c.offset_m[0], c.target_offset_m[1] - c.offset_m[1], 0.5 - c.height_m]
     norm_v = math.sqrt(sum(v * v for v in view))
     norm_u = math.sqrt(sum(u * u for u in c.up))
-    _require(norm_u > 0, "camera.up", "must be a non-zero vector")
+    require(norm_u > 0, "camera.up", "must be a non-zero vector")
     cos = abs(sum(a * b for a, b in zip(view, c.up))) / (norm_v * norm_u)
-    _require(cos < 0.99, "camera.up", f"is parallel to the viewing direction {view}; pick a horizontal up vector")
+    require(cos < 0.99, "camera.up", f"is parallel to the viewing direction {view}; pick a horizontal up vector")
 
-    _require(2 <= l.levels <= 32, "lighting.levels", f"must be in [2, 32] settings per scene, got {l.levels}")
+    require(2 <= l.levels <= 32, "lighting.levels", f"must be in [2, 32] settings per scene, got {l.levels}")
     _range(l.intensity_max, "lighting.intensity_max", 1e-4, 4.0)
     _range(l.intensity_min, "lighting.intensity_min", 1e-5, 4.0)
-    _require(l.intensity_min[1] < l.intensity_max[0], "lighting.intensity_min",
+    require(l.intensity_min[1] < l.intensity_max[0], "lighting.intensity_min",
              f"must stay below lighting.intensity_max {l.intensity_max}, got {l.intensity_min}")
-    _require(1.0 <= l.spacing_exponent <= 8.0, "lighting.spacing_exponent", f"must be in [1, 8], got {l.spacing_exponent}")
-    _require(0 <= l.intensity_jitter < 0.5, "lighting.intensity_jitter", f"must be in [0, 0.5), got {l.intensity_jitter}")
+    require(1.0 <= l.spacing_exponent <= 8.0, "lighting.spacing_exponent", f"must be in [1, 8], got {l.spacing_exponent}")
+    require(0 <= l.intensity_jitter < 0.5, "lighting.intensity_jitter", f"must be in [0, 0.5), got {l.intensity_jitter}")
     _range(l.ambient_coeff, "lighting.ambient_coeff", 0.0, 1.0)
     _range(l.diffuse_coeff, "lighting.diffuse_coeff", 0.0, 1.0)
-    _require(0 <= l.specular_coeff <= 1, "lighting.specular_coeff", f"must be in [0, 1], got {l.specular_coeff}")
+    require(0 <= l.specular_coeff <= 1, "lighting.specular_coeff", f"must be in [0, 1], got {l.specular_coeff}")
     _range(l.elevation_deg, "lighting.elevation_deg", 5.0, 90.0)
     _range(l.bright_temperature_k, "lighting.bright_temperature_k", 1000.0, 40000.0)
     _range(l.dark_temperature_k, "lighting.dark_temperature_k", 1000.0, 40000.0)
 
-    _require(1000 <= n.white_balance_k <= 40000, "sensor.white_balance_k", f"must be in [1000, 40000] K, got {n.white_balance_k}")
-    _require(n.full_well_e > 0, "sensor.full_well_e", f"must be positive, got {n.full_well_e}")
-    _require(n.read_noise_e >= 0, "sensor.read_noise_e", f"must be >= 0, got {n.read_noise_e}")
-    _require(0 <= n.auto_gain_strength < 1, "sensor.auto_gain_strength",
+    require(1000 <= n.white_balance_k <= 40000, "sensor.white_balance_k", f"must be in [1000, 40000] K, got {n.white_balance_k}")
+    require(n.full_well_e > 0, "sensor.full_well_e", f"must be positive, got {n.full_well_e}")
+    require(n.read_noise_e >= 0, "sensor.read_noise_e", f"must be >= 0, got {n.read_noise_e}")
+    require(0 <= n.auto_gain_strength < 1, "sensor.auto_gain_strength",
              f"must be in [0, 1): full auto-exposure would erase the luminance ladder, got {n.auto_gain_strength}")
-    _require(n.max_gain >= 1, "sensor.max_gain", f"must be >= 1, got {n.max_gain}")
-    _require(0 < n.target_mean < 1, "sensor.target_mean", f"must be in (0, 1), got {n.target_mean}")
-    _require(8 <= n.adc_bits <= 16, "sensor.adc_bits", f"must be in [8, 16], got {n.adc_bits}")
-    _require(0 <= n.black_level < 0.5, "sensor.black_level", f"must be in [0, 0.5), got {n.black_level}")
-    _require(0.5 <= n.gamma <= 4, "sensor.gamma", f"must be in [0.5, 4], got {n.gamma}")
+    require(n.max_gain >= 1, "sensor.max_gain", f"must be >= 1, got {n.max_gain}")
+    require(0 < n.target_mean < 1, "sensor.target_mean", f"must be in (0, 1), got {n.target_mean}")
+    require(8 <= n.adc_bits <= 16, "sensor.adc_bits", f"must be in [8, 16], got {n.adc_bits}")
+    require(0 <= n.black_level < 0.5, "sensor.black_level", f"must be in [0, 0.5), got {n.black_level}")
+    require(0.5 <= n.gamma <= 4, "sensor.gamma", f"must be in [0.5, 4], got {n.gamma}")
     return cfg
 
 
@@ -198,19 +193,19 @@ def validate_trials(cfg: "TrialConfig") -> "TrialConfig":
     """Raise ``ConfigError`` for an impossible trial setting (and any impossible world setting)."""
     validate(cfg.world)
     a, b = cfg.arm, cfg.baskets
-    _require(cfg.trials > 0, "trials", f"must be a positive count, got {cfg.trials}")
-    _require(cfg.rounds > 0, "rounds", f"must be a positive count, got {cfg.rounds}")
-    _require(cfg.attempts_per_scene > 0, "attempts_per_scene", f"must be a positive count, got {cfg.attempts_per_scene}")
-    _require(cfg.k > 0, "k", f"must be a positive count of candidate pixels, got {cfg.k}")
-    _require(cfg.strategy in ("depth-optimal", "centre"), "strategy",
+    require(cfg.trials > 0, "trials", f"must be a positive count, got {cfg.trials}")
+    require(cfg.rounds > 0, "rounds", f"must be a positive count, got {cfg.rounds}")
+    require(cfg.attempts_per_scene > 0, "attempts_per_scene", f"must be a positive count, got {cfg.attempts_per_scene}")
+    require(cfg.k > 0, "k", f"must be a positive count of candidate pixels, got {cfg.k}")
+    require(cfg.strategy in ("depth-optimal", "centre"), "strategy",
              f"unknown strategy '{cfg.strategy}'; allowed: ['depth-optimal', 'centre']")
-    _require(len(cfg.bins) > 0 and all(len(x) == 2 and 0 <= x[0] < x[1] <= 256 for x in cfg.bins), "bins",
+    require(len(cfg.bins) > 0 and all(len(x) == 2 and 0 <= x[0] < x[1] <= 256 for x in cfg.bins), "bins",
              f"must be [low, high] luminance pairs within 0-256, got {cfg.bins}")
-    _require(len(cfg.patch_half_m) == 2 and min(cfg.patch_half_m) > 0, "patch_half_m",
+    require(len(cfg.patch_half_m) == 2 and min(cfg.patch_half_m) > 0, "patch_half_m",
              f"must be two positive half sizes, got {cfg.patch_half_m}")
-    _require(0 < a.speed_scale <= 1, "arm.speed_scale", f"must be in (0, 1], got {a.speed_scale}")
-    _require(b.size_m > 0.05 and b.height_m > 0.05, "baskets.size_m", "bins must be larger than 5 cm")
-    _require(0 < b.inside_fraction < 1, "baskets.inside_fraction", f"must be in (0, 1), got {b.inside_fraction}")
+    require(0 < a.speed_scale <= 1, "arm.speed_scale", f"must be in (0, 1], got {a.speed_scale}")
+    require(b.size_m > 0.05 and b.height_m > 0.05, "baskets.size_m", "bins must be larger than 5 cm")
+    require(0 < b.inside_fraction < 1, "baskets.inside_fraction", f"must be in (0, 1), got {b.inside_fraction}")
     return cfg
 
 
