@@ -52,8 +52,9 @@ def run_schedule(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path 
     actor = DryRunRobot(robot) if dry_run else robot
     while not (scene := robot.next_scene())["done"]:
         layout.update(bins=scene["bins"], rounds=scene["rounds"])
-        loop = GraspLoop(actor, segmenter, scene["categories"], cfg.loop.strategy, cfg.loop.k, scene["budget"],
-                         cfg.loop.approach_height_m)
+        protocol = scene["loop"]  # the twin's trial protocol decides strategy, k and approach, as in run_sim.py
+        loop = GraspLoop(actor, segmenter, scene["categories"], protocol["strategy"], protocol["k"], scene["budget"],
+                         protocol["approach_height_m"])
 
         def on_attempt(a: Attempt) -> None:
             o = robot.outcome(a.luminance, a.holding, a.placed, a.basket)

@@ -10,14 +10,17 @@ safety:                          # base frame, metres; enforced by the server wh
   workspace_min_m: [0.10, -0.60, -0.45]
   workspace_max_m: [0.70, 0.60, 0.50]
   approach_height_m: [0.02, 0.30]
-  max_step_m: 1.0
+  max_step_m: 1.25               # farthest one command may move the TCP
   joint_limits_deg: [178, 130, 135, 178, 128, 360]
   max_speed_percent: 50
 driver:
   name: sim                      # sim (the PyBullet twin) | realman (RM65-B + RealSense)
   sim:
     trials: configs/sim_trials.yaml
-    realtime: false
+    realtime: false              # true: move at the real arm's pace (rehearse stops and the watchdog)
+    trials_per_bin: null         # overrides of the trials file, as run_sim.py --trials / --rounds / --seed
+    rounds: null
+    seed: null
   realman:
     ip: 192.168.1.18
     port: 8080
@@ -44,7 +47,7 @@ client:
   motion_timeout_s: 180.0
   heartbeat_s: 0.2
   server_lost_s: 2.0
-loop:
+loop:                            # a real cell's loop (the sim twin sends its own trial protocol's)
   strategy: depth-optimal
   k: 50
   approach_height_m: 0.12

@@ -37,16 +37,19 @@ def luminance(rgb: np.ndarray) -> float:
 
 
 def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
-    """float metres (0 or non-finite = invalid) -> uint16 millimetres (0 = invalid).
+    """float metres (0 or non-finite = invalid) -> uint16 millimetres (0 = invalid), rounded to the nearest.
 
-    Raises instead of clipping: a depth beyond the uint16 range is a bug upstream.
+    Raises instead of clipping: a negative depth, or one beyond the uint16 range, is a bug upstream.
     """
-    d = np.asarray(depth_m, dtype=np.float64)
-    valid = np.isfinite(d) & (d > 0)
-    mm = np.zeros(d.shape, dtype=np.float64)
-    mm[valid] = np.rint(d[valid] * 1000.0)
-    if valid.any() and (mm[valid].max() > DEPTH_MM_MAX or d[valid].min() < 0):
-        raise ValueError(f"depth {d[valid].max():.3f} m exceeds the uint16 millimetre range")
+    mm = np.multiply(depth_m, 1000.0, dtype=np.float64)
+    invalid = ~np.isfinite(mm)
+    if invalid.any():
+        mm[invalid] = 0.0
+    np.rint(mm, out=mm)
+    if mm.size and mm.min() < 0:
+        raise ValueError(f"negative depth {mm.min() / 1000:.3f} m: invalid pixels must be 0 or NaN")
+    if mm.size and mm.max() > DEPTH_MM_MAX:
+        raise ValueError(f"depth {mm.max() / 1000:.3f} m exceeds the uint16 millimetre range")
     return mm.astype(np.uint16)
 
 

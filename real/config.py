@@ -29,7 +29,9 @@ class SafetyConfig:
     workspace_min_m: list[float] = field(default_factory=lambda: [0.10, -0.60, -0.45])
     workspace_max_m: list[float] = field(default_factory=lambda: [0.70, 0.60, 0.50])
     approach_height_m: list[float] = field(default_factory=lambda: [0.02, 0.30])  # allowed pre-grasp hover range
-    max_step_m: float = 1.0  # farthest one command may take the tool centre point (straight line)
+    # Farthest one command may take the tool centre point (straight line). The default admits any
+    # pick from the home pose within the arm's reach; tighten it on a cell with a smaller workspace.
+    max_step_m: float = 1.25
     joint_limits_deg: list[float] = field(default_factory=lambda: list(RM65B_JOINT_LIMITS_DEG))  # +- per joint
     max_speed_percent: float = 50.0  # highest controller speed (1-100 %) a driver may command
 
@@ -38,6 +40,10 @@ class SafetyConfig:
 class SimDriverConfig:
     trials: str = "configs/sim_trials.yaml"  # the trial world and schedule the twin serves
     realtime: bool = False  # pace motion to the wall clock, as the real arm moves (rehearsing the watchdog)
+    # Overrides of the trials file, as run_sim.py's --trials / --rounds / --seed.
+    trials_per_bin: int | None = None
+    rounds: int | None = None
+    seed: int | None = None
 
 
 @dataclass

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from graspall.imaging import depth_to_mm, mm_to_depth
+
 PROTOCOL_VERSION = 1
 REQUEST_TYPES = ("hello", "observe", "pick", "place", "home", "stop", "state", "heartbeat", "scene", "outcome")
 MOTION_TYPES = ("pick", "place", "home")  # run on the server's motion thread; the watchdog guards them
@@ -26,7 +28,6 @@ MAX_HEADER_BYTES = 64 * 1024
 MAX_ARRAY_BYTES = 64 * 1024 * 1024  # a 4096 x 4096 RGB frame is 48 MiB
 MAX_ARRAYS = 8
 ARRAY_DTYPES = ("uint8", "uint16", "int32", "float32", "float64")
-DEPTH_MAX_M = 65.535  # uint16 millimetres on the wire
 
 # Error codes a reply can carry (PROTOCOL.md explains each).
 BAD_MESSAGE, TOO_LARGE, WRONG_VERSION, UNKNOWN_TYPE, BAD_REQUEST = (
@@ -188,18 +189,12 @@ def text(body: dict, name: str) -> str:
 
 
 def depth_to_wire(depth_m: np.ndarray) -> np.ndarray:
-    """float32 metres (0 or NaN = invalid) -> uint16 millimetres; a depth beyond 65.535 m is an error, not clipped."""
-    mm = np.multiply(depth_m, 1000.0, dtype=np.float32)
-    invalid = np.isnan(mm)
-    if invalid.any():
-        mm[invalid] = 0.0
-    lo, hi = float(mm.min(initial=0.0)), float(mm.max(initial=0.0))
-    if lo < 0 or hi > DEPTH_MAX_M * 1000.0:
-        raise ProtocolError(BAD_MESSAGE, f"depth outside [0, {DEPTH_MAX_M}] m cannot travel as uint16 millimetres "
-                                         f"(range {lo / 1000:.3f}..{hi / 1000:.3f} m)")
-    mm += 0.5  # round half up: every value is non-negative
-    return mm.astype(np.uint16)
+    """float32 metres -> uint16 millimetres, exactly as the dataset stores depth; out of range is an error."""
+    try:
+        return depth_to_mm(depth_m)
+    except ValueError as exc:
+        raise ProtocolError(BAD_MESSAGE, f"depth cannot travel as uint16 millimetres: {exc}") from None
 
 
 def depth_from_wire(depth_mm: np.ndarray) -> np.ndarray:
-    return np.multiply(depth_mm, np.float32(0.001), dtype=np.float32)
+    return mm_to_depth(depth_mm)

@@ -334,17 +334,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keys", help="override server.keys (the server's key folder)")
     ap.add_argument("--insecure", action="store_true", help="plain TCP without CURVE (a warning is printed)")
     ap.add_argument("--realtime", action="store_true", help="sim driver: move at the real arm's pace")
+    ap.add_argument("--trials", type=int, help="sim driver: attempts per luminance bin and round (as run_sim.py)")
+    ap.add_argument("--rounds", type=int, help="sim driver: rounds (as run_sim.py)")
+    ap.add_argument("--seed", type=int, help="sim driver: trial seed (as run_sim.py)")
     ap.add_argument("--log", help="override server.log")
     args = ap.parse_args(argv)
     try:
         cfg = load_bridge_config(args.config)
-        for key, value in (("name", args.driver),):
-            if value:
-                setattr(cfg.driver, key, value)
+        cfg.driver.name = args.driver or cfg.driver.name
         cfg.server.bind = args.bind or cfg.server.bind
         cfg.server.keys = args.keys or cfg.server.keys
         cfg.server.log = args.log or cfg.server.log
         cfg.driver.sim.realtime = cfg.driver.sim.realtime or args.realtime
+        sim = cfg.driver.sim
+        sim.trials_per_bin, sim.rounds, sim.seed = (args.trials or sim.trials_per_bin, args.rounds or sim.rounds,
+                                                    sim.seed if args.seed is None else args.seed)
         log = _logger(cfg.server.log)
         driver = make_driver(cfg, Safety(cfg.safety))
     except (ConfigError, RobotError, OSError) as exc:

@@ -11,6 +11,7 @@ import time
 import numpy as np
 
 from graspall.hal import Observation, PickResult, PlaceResult, Robot, RobotError, StoppedError, UnknownBasketError
+from graspall.imaging import depth_to_mm, mm_to_depth
 from sim.lighting import IlluminationSetting, degrade, render_group
 from sim.rm65b import GRASP_TILTS_DEG, UnreachableError, grasp_direction, solve_pointing, solve_top_down
 from sim.robot import HOME_Q
@@ -58,7 +59,9 @@ class SimRobot(Robot):
         self._oracle = oracle
         self.timing["render_s"] += time.perf_counter() - t0
         T_base_cam = self.tw.arm.T_base_world @ cam.T_world_cam
-        return Observation(rgb, base.depth, cam.intrinsics.copy(), T_base_cam, time.time())
+        # Millimetre depth, as an RGB-D sensor delivers it, the dataset stores it and the bridge carries it.
+        depth = mm_to_depth(depth_to_mm(base.depth))
+        return Observation(rgb, depth, cam.intrinsics.copy(), T_base_cam, time.time())
 
     def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
         self._check_running()

@@ -38,7 +38,11 @@ class SimTwinDriver(Driver):
     capabilities = ("scene", "outcome")
 
     def __init__(self, cfg: SimDriverConfig, safety: Safety):
-        self.trials = validate_trials(load_config(TrialConfig, cfg.trials))
+        trials = load_config(TrialConfig, cfg.trials)
+        for key, value in (("trials", cfg.trials_per_bin), ("rounds", cfg.rounds), ("seed", cfg.seed)):
+            if value is not None:
+                setattr(trials, key, value)
+        self.trials = validate_trials(trials)
         preflight(self.trials)
         self.safety = safety
         self.tw = TrialWorld(self.trials)
@@ -96,7 +100,10 @@ class SimTwinDriver(Driver):
         return {"done": False, "round": ep.round, "scene": ep.scene, "scene_type": ep.scene_type,
                 "bin": bin_label(self.trials.bins, ep.bin), "budget": ep.budget,
                 "workspace": [lo.tolist(), hi.tolist()], "categories": self.baskets,
-                "bins": self.trials.bins, "rounds": self.trials.rounds}
+                "bins": self.trials.bins, "rounds": self.trials.rounds,
+                # The trial protocol's own loop settings, so a client runs exactly what run_sim.py runs.
+                "loop": {"strategy": self.trials.strategy, "k": self.trials.k,
+                         "approach_height_m": self.trials.arm.approach_height_m}}
 
     def outcome(self, report: dict) -> dict:
         """Count the attempt in its bin and have the world judge it: ``report`` holds luminance, holding, placed, basket."""

@@ -23,7 +23,7 @@ def test_arrays_round_trip_with_dtype_and_shape():
 
 
 def test_depth_beyond_the_uint16_range_is_an_error_not_clipped():
-    with pytest.raises(P.ProtocolError, match="65.535"):
+    with pytest.raises(P.ProtocolError, match="exceeds the uint16"):
         P.depth_to_wire(np.array([[70.0]], np.float32))
     with pytest.raises(P.ProtocolError):
         P.depth_to_wire(np.array([[-0.1]], np.float32))
