@@ -159,6 +159,9 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
         "miou_by_luminance": {name: (round(100 * miou(c), 2) if c.sum() else None) for name, c in per_bin.items()},
         "images_by_luminance": images_in_bin,
         "iou_by_category": {n: (None if np.isnan(v) else round(100 * float(v), 2)) for n, v in zip(names, ious)},
+        "iou_by_luminance_and_category": {
+            b: {n: (None if np.isnan(v) else round(100 * float(v), 2)) for n, v in zip(names, iou_per_class(c))}
+            for b, c in per_bin.items() if c.sum()},
         "parameters": count_parameters(model), "parameters_with_training_parts": count_parameters(model, False),
         "flops": flops(model, cfg.model.input_size), "input_size": cfg.model.input_size,
         "cpu": frames_per_second(model, cfg, runs=fps_runs),
@@ -241,7 +244,8 @@ def plot_masks(figure: dict, names: list[str], path: Path, columns: int = 4) -> 
         axes[1, j].set_title("predicted", fontsize=9)
     axes[0, columns].imshow(colour(figure["semantic"]))
     axes[0, columns].set_title("label", fontsize=9)
-    present = [c for c in np.unique(figure["semantic"]) if c]
+    shown = np.concatenate([np.unique(figure["semantic"])] + [np.unique(figure["pred"][i]) for i in picks])
+    present = [int(c) for c in np.unique(shown) if c]
     axes[1, columns].legend(handles=[plt.Rectangle((0, 0), 1, 1, color=PALETTE[c] / 255) for c in present],
                             labels=[names[c] for c in present], loc="center", fontsize=8)
     for ax in axes.ravel():

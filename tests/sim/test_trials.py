@@ -144,3 +144,27 @@ def test_gui_without_a_display_is_a_clear_error(tmp_path, capsys, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     assert run_sim.main(["--gui", "--perception", "oracle", "--trials", "1", "--rounds", "1", "--out", str(tmp_path / "o")]) == 2
     assert "needs a display" in capsys.readouterr().err
+
+
+def test_run_sim_defaults_to_the_shipped_checkpoint_and_runs_trials_with_it(tmp_path):
+    import json
+
+    import run_sim
+    assert run_sim.DEFAULT_CHECKPOINT == "checkpoints/graspall.pt"
+    out = tmp_path / "out"
+    assert run_sim.main(["--trials", "1", "--rounds", "1", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["perception"] == "checkpoints/graspall.pt"
+    assert sum(b["attempts"] for b in summary["per_bin"].values()) == 3
+
+
+def test_a_checkpoint_for_other_categories_is_refused_before_running(tmp_path, capsys):
+    import torch
+
+    import run_sim
+    from graspall.model import read_checkpoint
+    payload = read_checkpoint("checkpoints/graspall.pt")
+    payload["categories"] = ["top", "trousers", "brief", "skirt", "sock", "glove", "hat", "tie", "cape"]
+    torch.save(payload, tmp_path / "other.pt")
+    assert run_sim.main(["--perception", str(tmp_path / "other.pt"), "--out", str(tmp_path / "o")]) == 2
+    assert "cape" in capsys.readouterr().err and not (tmp_path / "o").exists()
