@@ -1,11 +1,12 @@
-# Ablation (w_bce: 0.0): GraspALL with one part removed, otherwise configs/graspall.yaml.
+# Ablation: GraspALL with no edge loss L_bce (Model-5); everything else as configs/graspall.yaml.
 # python -m graspall.train --config configs/models/ablation_no_lbce.yaml --data data/migg --out runs/ablation_no_lbce
 model:
   architecture: graspall
-  
+  w_bce: 0.0
 train:
   steps: 3000
   batch_size: 16
   lr: 0.002
   seed: 0
   checkpoint_every: 250
+  log_every: 25

@@ -1,11 +1,12 @@
-# Ablation (use_lrl: false): GraspALL with one part removed, otherwise configs/graspall.yaml.
+# Ablation: GraspALL with no Luminance Response Library (Model-2); everything else as configs/graspall.yaml.
 # python -m graspall.train --config configs/models/ablation_no_lrl.yaml --data data/migg --out runs/ablation_no_lrl
 model:
   architecture: graspall
-  
+  use_lrl: false
 train:
   steps: 3000
   batch_size: 16
   lr: 0.002
   seed: 0
   checkpoint_every: 250
+  log_every: 25

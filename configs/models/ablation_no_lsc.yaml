@@ -1,11 +1,12 @@
-# Ablation (w_sc: 0.0): GraspALL with one part removed, otherwise configs/graspall.yaml.
+# Ablation: GraspALL with no spectral consistency loss L_sc (Model-4); everything else as configs/graspall.yaml.
 # python -m graspall.train --config configs/models/ablation_no_lsc.yaml --data data/migg --out runs/ablation_no_lsc
 model:
   architecture: graspall
-  
+  w_sc: 0.0
 train:
   steps: 3000
   batch_size: 16
   lr: 0.002
   seed: 0
   checkpoint_every: 250
+  log_every: 25

@@ -1,11 +1,12 @@
-# Ablation (use_srl: false): GraspALL with one part removed, otherwise configs/graspall.yaml.
+# Ablation: GraspALL with no Structural Response Library (Model-3); everything else as configs/graspall.yaml.
 # python -m graspall.train --config configs/models/ablation_no_srl.yaml --data data/migg --out runs/ablation_no_srl
 model:
   architecture: graspall
-  
+  use_srl: false
 train:
   steps: 3000
   batch_size: 16
   lr: 0.002
   seed: 0
   checkpoint_every: 250
+  log_every: 25

@@ -1,0 +1,32 @@
+"""Every shipped model config builds, and each ablation differs from GraspALL in exactly its own switch."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from graspall.config import load_config
+from graspall.model import build_model
+from graspall.model.config import ExperimentConfig
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+ABLATIONS = {"no_plc": {"plc": "none"}, "no_lrl": {"use_lrl": False}, "no_srl": {"use_srl": False},
+             "no_lsc": {"w_sc": 0.0}, "no_lbce": {"w_bce": 0.0}, "histogram_mean": {"plc": "histogram-mean"}}
+
+
+def model_fields(path: Path) -> dict:
+    return dataclasses.asdict(load_config(ExperimentConfig, path).validate().model)
+
+
+@pytest.mark.parametrize("name", sorted(ABLATIONS))
+def test_each_ablation_switches_off_exactly_its_part(name):
+    full, ablated = model_fields(CONFIGS / "graspall.yaml"), model_fields(CONFIGS / f"models/ablation_{name}.yaml")
+    assert {k: v for k, v in ablated.items() if full[k] != v} == ABLATIONS[name]
+
+
+def test_every_shipped_model_config_builds():
+    paths = [CONFIGS / "graspall.yaml", *sorted((CONFIGS / "models").glob("*.yaml"))]
+    assert len(paths) == 10
+    for path in paths:
+        build_model(load_config(ExperimentConfig, path).validate().model)
