@@ -58,6 +58,17 @@ def _error_code(exc: BaseException) -> str:
     return P.INTERNAL
 
 
+def forget_silent_peers(last_heard: dict[bytes, float], now: float, keep: bytes | None,
+                        max_peers: int = 64, forget_after_s: float = 60.0) -> dict[bytes, float]:
+    """The heartbeat books with peers silent for ``forget_after_s`` dropped once they hold more than
+    ``max_peers``: every reconnection is a new ZeroMQ identity, so a long-running server would otherwise
+    grow them without bound. ``keep`` (the peer owning the running motion) is never dropped."""
+    if len(last_heard) <= max_peers:
+        return last_heard
+    cutoff = now - forget_after_s
+    return {p: t for p, t in last_heard.items() if t > cutoff or p == keep}
+
+
 class BridgeServer:
     def __init__(self, cfg: BridgeConfig, driver: Driver, insecure: bool | None = None, log: logging.Logger | None = None):
         self.cfg, self.driver = cfg, driver
@@ -222,6 +233,7 @@ class BridgeServer:
 
     def _watchdog(self) -> None:
         job = self._job
+        self._last_heard = forget_silent_peers(self._last_heard, time.monotonic(), keep=job.peer if job else None)
         if job is None or job.watchdog_fired:
             return
         silent = time.monotonic() - self._last_heard.get(job.peer, 0.0)
