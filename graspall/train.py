@@ -16,6 +16,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -50,17 +51,18 @@ def _differences(a: dict, b: dict, prefix: str = "") -> list[str]:
     return out
 
 
-def prepare_run(out: Path, cfg: ExperimentConfig) -> None:
-    """Write the run's config, or check that a resumed run has the same one."""
+def prepare_run(out: Path, cfg: Any) -> None:
+    """Write the run's config (a dataclass config or a plain mapping), or check that a resumed run has the same one."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / "config.yaml"
+    current = cfg if isinstance(cfg, dict) else to_dict(cfg)
     if path.exists():
-        diff = _differences(yaml.safe_load(path.read_text()), to_dict(cfg))
+        diff = _differences(yaml.safe_load(path.read_text()), current)
         if diff:
             raise ConfigError(f"{out} holds a run with another config ({'; '.join(diff[:3])}); "
                               "use a new --out or the run's own config")
     else:
-        path.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+        path.write_text(yaml.safe_dump(current, sort_keys=False))
 
 
 class CsvLog:

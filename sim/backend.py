@@ -11,8 +11,9 @@ import time
 import numpy as np
 
 from graspall.hal import Observation, PickResult, PlaceResult, Robot, RobotError, StoppedError, UnknownBasketError
-from graspall.imaging import depth_to_mm, mm_to_depth
-from sim.lighting import IlluminationSetting, degrade, render_group
+from graspall.imaging import GREY_WEIGHTS, depth_to_mm, mm_to_depth
+from sim.depth_sensor import apply_depth_noise
+from sim.lighting import IlluminationSetting, record, render_group
 from sim.rm65b import GRASP_TILTS_DEG, UnreachableError, grasp_direction, solve_pointing, solve_top_down
 from sim.robot import HOME_Q
 from sim.trials import TrialWorld
@@ -52,15 +53,18 @@ class SimRobot(Robot):
         t0 = time.perf_counter()
         cam = self.tw.state.camera
         radiance, base = render_group(self.tw.client, cam, [self.light])
-        rgb = degrade(radiance[0], self.tw.cfg.world.sensor, self.rng).rgb
+        rgb = record(radiance[0], self.tw.cfg.world, self.rng).rgb
         oracle = np.zeros(base.segmentation.shape, np.uint8)
         for g in self.tw.remaining():
             oracle[base.segmentation == g.body] = g.category_id
         self._oracle = oracle
         self.timing["render_s"] += time.perf_counter() - t0
         T_base_cam = self.tw.arm.T_base_world @ cam.T_world_cam
-        # Millimetre depth, as an RGB-D sensor delivers it, the dataset stores it and the bridge carries it.
-        depth = mm_to_depth(depth_to_mm(base.depth))
+        # Millimetre depth, as an RGB-D sensor delivers it, the dataset stores it and the bridge carries it,
+        # with the sensor's noise and holes where the world's config turns them on (as the dataset has them).
+        world = self.tw.cfg.world
+        depth = apply_depth_noise(base.depth, base.rgb @ GREY_WEIGHTS, cam.intrinsics, world.depth_noise, self.rng)
+        depth = mm_to_depth(depth_to_mm(depth))
         return Observation(rgb, depth, cam.intrinsics.copy(), T_base_cam, time.time())
 
     def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:

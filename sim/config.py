@@ -34,6 +34,12 @@ class SceneConfig:
     settle_min_s: float = 0.5  # s before the stillness test may stop settling
     settle_speed_mps: float = 0.05  # settled when no vertex moves faster than this
     setup_retries: int = 3  # new layouts tried when a settle fails (garment blown up or off the furniture)
+    # Fabric looks. Empty ``fabric_patterns`` = each category's own mix of the four procedural
+    # patterns; a list (any of sim.textures.ALL_PATTERNS) is drawn uniformly instead (the
+    # real-like domain uses heather, gingham and dots the training sim never shows).
+    fabric_patterns: list[str] = field(default_factory=list)
+    fabric_saturation: list[float] = field(default_factory=lambda: [0.25, 0.9])  # HSV saturation of fabric colours
+    fabric_value: list[float] = field(default_factory=lambda: [0.25, 0.95])  # HSV value (brightness)
 
 
 @dataclass
@@ -80,6 +86,20 @@ class SensorConfig:
 
 
 @dataclass
+class OpticsConfig:
+    """What a real lens and camera pipeline add to the sensor model; all off by default (the training sim).
+
+    The real-like domain (configs/dataset_real_like.yaml) turns them on, so that adaptation is
+    measured on images that differ from the training sim the way a real camera's do.
+    """
+    vignetting: float = 0.0  # relative light fall-off at the image corner (cos^4-like, radial)
+    blur_sigma_px: float = 0.0  # Gaussian lens blur of the scene radiance, at the frame's size
+    response: str = "gamma"  # gamma (pure power law) | filmic (a camera's S-shaped tone curve before gamma)
+    white_balance_error: float = 0.0  # std of the log red/blue gain error of the auto white balance, per frame
+    jpeg_quality: int = 0  # 0 = lossless PNG frames; 1-100 = JPEG-compress each frame at that quality
+
+
+@dataclass
 class DepthNoiseConfig:
     """Optional RGB-D depth sensor model (off by default; for testing depth enhancement)."""
     enabled: bool = False
@@ -107,6 +127,7 @@ class SimConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     lighting: LightingConfig = field(default_factory=LightingConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)
+    optics: OpticsConfig = field(default_factory=OpticsConfig)
     depth_noise: DepthNoiseConfig = field(default_factory=DepthNoiseConfig)
 
 
@@ -143,6 +164,12 @@ def validate(cfg: SimConfig) -> SimConfig:
     require(s.settle_speed_mps > 0, "scene.settle_speed_mps", f"must be positive, got {s.settle_speed_mps}")
     require(s.setup_retries >= 0, "scene.setup_retries", f"must be >= 0, got {s.setup_retries}")
     require(s.furniture_jitter_m >= 0, "scene.furniture_jitter_m", f"must be >= 0, got {s.furniture_jitter_m}")
+    from sim.textures import ALL_PATTERNS
+    for i, pattern in enumerate(s.fabric_patterns):
+        require(pattern in ALL_PATTERNS, f"scene.fabric_patterns[{i}]",
+                f"unknown pattern '{pattern}'; allowed: {list(ALL_PATTERNS)}")
+    _range(s.fabric_saturation, "scene.fabric_saturation", 0.0, 1.0)
+    _range(s.fabric_value, "scene.fabric_value", 0.0, 1.0)
 
     require(16 <= c.size <= 2048, "camera.size", f"must be an image side in [16, 2048] px, got {c.size}")
     require(1.0 <= c.fov_deg <= 150.0, "camera.fov_deg", f"must be in [1, 150] degrees, got {c.fov_deg}")
@@ -186,6 +213,14 @@ def validate(cfg: SimConfig) -> SimConfig:
     require(8 <= n.adc_bits <= 16, "sensor.adc_bits", f"must be in [8, 16], got {n.adc_bits}")
     require(0 <= n.black_level < 0.5, "sensor.black_level", f"must be in [0, 0.5), got {n.black_level}")
     require(0.5 <= n.gamma <= 4, "sensor.gamma", f"must be in [0.5, 4], got {n.gamma}")
+    o = cfg.optics
+    require(0 <= o.vignetting < 1, "optics.vignetting", f"must be in [0, 1), got {o.vignetting}")
+    require(0 <= o.blur_sigma_px <= 5, "optics.blur_sigma_px", f"must be in [0, 5] px, got {o.blur_sigma_px}")
+    require(o.response in ("gamma", "filmic"), "optics.response", f"unknown response '{o.response}'; allowed: ['gamma', 'filmic']")
+    require(0 <= o.white_balance_error <= 0.5, "optics.white_balance_error",
+            f"must be in [0, 0.5] (log gain std), got {o.white_balance_error}")
+    require(o.jpeg_quality == 0 or 1 <= o.jpeg_quality <= 100, "optics.jpeg_quality",
+            f"must be 0 (off) or a JPEG quality in [1, 100], got {o.jpeg_quality}")
     return cfg
 
 

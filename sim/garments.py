@@ -289,13 +289,22 @@ class GarmentSample:
                 "pattern": self.pattern}
 
 
-def sample_garment(category: str, rng: np.random.Generator) -> GarmentSample:
-    """Draw a garment of ``category``: outline size, fabric parameters, pattern and colours."""
+def sample_garment(category: str, rng: np.random.Generator, patterns: list[str] | None = None,
+                   saturation: tuple[float, float] = (0.25, 0.9),
+                   value: tuple[float, float] = (0.25, 0.95)) -> GarmentSample:
+    """Draw a garment of ``category``: outline size, fabric parameters, pattern and colours.
+
+    ``patterns`` (any of ``ALL_PATTERNS``) replaces the category's own pattern mix with a uniform
+    draw; ``saturation`` and ``value`` bound the HSV colours of the fabric.
+    """
     if category not in GARMENT_SPECS:
         raise ValueError(f"unknown garment category '{category}'; allowed: {list(GARMENT_CATEGORIES)}")
     spec = GARMENT_SPECS[category]
     mesh = mesh_outline(spec.outline(rng), spec.spacing_m)
-    pattern = str(rng.choice(PATTERNS, p=np.array(spec.patterns) / sum(spec.patterns)))
+    if patterns:
+        pattern = str(rng.choice(patterns))
+    else:
+        pattern = str(rng.choice(PATTERNS, p=np.array(spec.patterns) / sum(spec.patterns)))
     extent = float(np.max(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)))
     # Pattern period in metres (2-6 cm), converted to texture pixels over the garment's extent.
     tex_size = 128
@@ -306,7 +315,8 @@ def sample_garment(category: str, rng: np.random.Generator) -> GarmentSample:
         elastic_stiffness=rng.uniform(*spec.elastic_stiffness),
         bending_stiffness=rng.uniform(*spec.bending_stiffness),
         damping=spec.damping, friction=rng.uniform(*spec.friction), pattern=pattern,
-        texture=fabric_texture(rng, pattern, tex_size, period_px=max(period_px, 3.0)),
+        texture=fabric_texture(rng, pattern, tex_size, period_px=max(period_px, 3.0),
+                               saturation=saturation, value=value),
     )
 
 

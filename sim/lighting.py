@@ -12,6 +12,9 @@ pass is multiplied by the light colour here.
 The sensor then does what a real camera does to a dark scene (``degrade``): partial
 auto-exposure up to an ISO ceiling, shot and read noise, quantisation before gain,
 black-level crush and a fixed white balance, then gamma encoding to uint8.
+``record`` is the whole camera pipeline every caller uses: the lens (``sim.optics``:
+vignetting, blur), the sensor, the tone curve and JPEG compression where the config
+turns them on (the real-like domain); with them off it is exactly ``degrade``.
 """
 from __future__ import annotations
 
@@ -21,7 +24,8 @@ import numpy as np
 
 from graspall.imaging import luminance
 from sim.camera import OverheadCamera, RenderPass
-from sim.config import LightingConfig, SensorConfig
+from sim.config import LightingConfig, OpticsConfig, SensorConfig, SimConfig
+from sim.optics import filmic, jpeg_round_trip, lens
 
 
 def temperature_rgb(kelvin: float) -> np.ndarray:
@@ -111,7 +115,8 @@ class SensorReading:
     luminance: float  # mean of the grey-level histogram, 0-255
 
 
-def degrade(radiance: np.ndarray, cfg: SensorConfig, rng: np.random.Generator) -> SensorReading:
+def degrade(radiance: np.ndarray, cfg: SensorConfig, rng: np.random.Generator,
+            optics: OpticsConfig | None = None) -> SensorReading:
     """Turn linear scene radiance into the uint8 frame a real camera would record.
 
     The meter picks a gain that makes up only part of the missing light
@@ -129,6 +134,21 @@ def degrade(radiance: np.ndarray, cfg: SensorConfig, rng: np.random.Generator) -
     signal = np.clip((dn - cfg.black_level) / (1.0 - cfg.black_level), 0.0, None)
     wb = 1.0 / temperature_rgb(cfg.white_balance_k)
     wb /= wb[1]  # green-referenced, as camera white balance is
-    encoded = np.clip(signal * wb, 0.0, 1.0) ** (1.0 / cfg.gamma)
+    if optics is not None and optics.white_balance_error > 0:  # an auto white balance that misjudges the light
+        wb = wb * np.exp(rng.normal(0.0, optics.white_balance_error, 3) * np.array([1.0, 0.0, 1.0]))
+    balanced = np.clip(signal * wb, 0.0, 1.0)
+    if optics is not None and optics.response == "filmic":
+        balanced = filmic(balanced)
+    encoded = balanced ** (1.0 / cfg.gamma)
     rgb = np.round(encoded * 255.0).astype(np.uint8)
     return SensorReading(rgb, gain, luminance(rgb))
+
+
+def record(radiance: np.ndarray, cfg: SimConfig, rng: np.random.Generator) -> SensorReading:
+    """The frame the configured camera records of linear ``radiance``: lens, sensor, tone curve, JPEG."""
+    o = cfg.optics
+    reading = degrade(lens(radiance, o), cfg.sensor, rng, o)
+    if o.jpeg_quality:
+        rgb = jpeg_round_trip(reading.rgb, o.jpeg_quality)
+        reading = SensorReading(rgb, reading.gain, luminance(rgb))
+    return reading

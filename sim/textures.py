@@ -1,4 +1,4 @@
-"""Procedural fabric textures for garments and furniture (solid, stripes, plaid, knit noise).
+"""Procedural fabric textures for garments and furniture (solid, stripes, plaid, knit; heather, gingham, dots).
 
 Textures are drawn with numpy from the scene's random generator and written as PNGs
 that PyBullet's TinyRenderer maps through the meshes' UVs. Nothing is downloaded.
@@ -11,7 +11,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-PATTERNS: tuple[str, ...] = ("solid", "stripes", "plaid", "knit")
+PATTERNS: tuple[str, ...] = ("solid", "stripes", "plaid", "knit")  # the training sim's (category priors index these)
+# Looks the training sim never draws, for the real-like domain: melange yarn, woven checks, printed dots.
+ALL_PATTERNS: tuple[str, ...] = PATTERNS + ("heather", "gingham", "dots")
 
 
 def random_colour(rng: np.random.Generator, saturation: tuple[float, float] = (0.25, 0.9),
@@ -32,13 +34,13 @@ def _weave_noise(rng: np.random.Generator, size: int, strength: float) -> np.nda
     return 1.0 + strength * (0.5 * fine + 0.3 * grain + 0.2 * threads)
 
 
-def fabric_texture(rng: np.random.Generator, pattern: str, size: int = 128,
-                   period_px: float | None = None) -> np.ndarray:
+def fabric_texture(rng: np.random.Generator, pattern: str, size: int = 128, period_px: float | None = None,
+                   saturation: tuple[float, float] = (0.25, 0.9), value: tuple[float, float] = (0.25, 0.95)) -> np.ndarray:
     """(size, size, 3) uint8 RGB texture of the named pattern with random colours."""
-    if pattern not in PATTERNS:
-        raise ValueError(f"unknown fabric pattern '{pattern}'; allowed: {list(PATTERNS)}")
-    base = random_colour(rng)
-    accent = random_colour(rng)
+    if pattern not in ALL_PATTERNS:
+        raise ValueError(f"unknown fabric pattern '{pattern}'; allowed: {list(ALL_PATTERNS)}")
+    base = random_colour(rng, saturation, value)
+    accent = random_colour(rng, saturation, value)
     period = period_px or rng.uniform(size / 12, size / 4)
     yy, xx = np.mgrid[0:size, 0:size].astype(np.float64)
     img = np.broadcast_to(base, (size, size, 3)).copy()
@@ -60,6 +62,25 @@ def fabric_texture(rng: np.random.Generator, pattern: str, size: int = 128,
         col = np.mod(xx, 6.0)
         chevron = 0.5 + 0.5 * np.cos(2 * np.pi * (yy / 5.0 + np.abs(col - 3.0) / 6.0))
         img = img * (0.75 + 0.25 * chevron)[..., None]
+    elif pattern == "heather":
+        # Melange: fibres of two shades twisted together, streaked along the yarn direction.
+        fibres = cv2.GaussianBlur(rng.uniform(0.0, 1.0, (size, size)), (0, 0), sigmaX=3.0, sigmaY=0.6)
+        mix = np.clip((fibres - fibres.mean()) / (fibres.std() + 1e-9) * 0.5 + 0.5, 0.0, 1.0)
+        img = base * (1 - mix[..., None]) + np.clip(base * 1.35 + 0.08, 0, 1) * mix[..., None]
+    elif pattern == "gingham":
+        # Woven check: a pale ground, half-tone bands one way and the other, full tone where they cross.
+        ground = np.clip(0.25 * base + 0.75, 0, 1)
+        vert = np.mod(xx, period) < period / 2
+        horiz = np.mod(yy, period) < period / 2
+        img = np.broadcast_to(ground, (size, size, 3)).copy()
+        img[vert ^ horiz] = 0.5 * (ground + base)
+        img[vert & horiz] = base
+    elif pattern == "dots":
+        # Printed polka dots on a grid offset every other row.
+        row = np.floor(yy / period)
+        cx = np.mod(xx + (row % 2) * period / 2, period) - period / 2
+        cy = np.mod(yy, period) - period / 2
+        img[cx ** 2 + cy ** 2 < (period * rng.uniform(0.18, 0.32)) ** 2] = accent
     img = img * _weave_noise(rng, size, 0.08 if pattern != "knit" else 0.12)[..., None]
     return np.clip(np.rint(img * 255), 0, 255).astype(np.uint8)
 

@@ -126,14 +126,14 @@ def light_for_bin(tw: TrialWorld, low: float, high: float, rng: np.random.Genera
     the setting nearest the bin's middle wins. If none does, the nearest is returned and
     its real luminance decides which bin the attempt counts in.
     """
-    from sim.lighting import degrade, render_group, sample_ladder
+    from sim.lighting import record, render_group, sample_ladder
     best, best_gap = None, np.inf
     mid = 0.5 * (low + high)
     for _ in range(tries):
         ladder = sample_ladder(tw.cfg.world.lighting, rng)
         radiance, _ = render_group(tw.client, tw.state.camera, ladder)
         for setting, r in zip(ladder, radiance):
-            lum = degrade(r, tw.cfg.world.sensor, rng).luminance
+            lum = record(r, tw.cfg.world, rng).luminance
             gap = abs(lum - mid) if low <= lum < high else abs(lum - mid) + 1000.0
             if gap < best_gap:
                 best, best_gap, best_lum = setting, gap, lum

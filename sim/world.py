@@ -24,7 +24,7 @@ from sim.camera import OverheadCamera
 from sim.config import SimConfig
 from sim.depth_sensor import apply_depth_noise
 from sim.garments import GarmentSample, fold_vertices, sample_garment, stable_stiffness
-from sim.lighting import IlluminationSetting, degrade, render_group, sample_ladder
+from sim.lighting import IlluminationSetting, record, render_group, sample_ladder
 from sim.scenes import SceneLayout, build_layout, sample_layout
 from sim.textures import save_texture
 
@@ -167,7 +167,7 @@ class World:
         cloth that starts inside furniture or another cloth explodes.
         """
         sc, c = self.cfg.scene, self.client
-        sample = sample_garment(category, rng)
+        sample = sample_garment(category, rng, sc.fabric_patterns, tuple(sc.fabric_saturation), tuple(sc.fabric_value))
         obj = sample.mesh.write_obj(self.workdir / f"{self._tag()}_{category}.obj")
         surface = layout.surface
         local = rng.uniform(-surface.half_size, surface.half_size)
@@ -243,7 +243,7 @@ class World:
         """Render the settled scene under a sampled (or given) illumination ladder."""
         settings = settings or sample_ladder(self.cfg.lighting, rng)
         radiance, base = render_group(self.client, state.camera, settings)
-        readings = [degrade(r, self.cfg.sensor, rng) for r in radiance]
+        readings = [record(r, self.cfg, rng) for r in radiance]
         semantic = np.zeros(base.segmentation.shape, dtype=np.uint8)
         instance = np.zeros(base.segmentation.shape, dtype=np.uint8)
         for g in state.garments:

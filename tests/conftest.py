@@ -1,9 +1,14 @@
 """Shared fixtures: small, fast sim configs for tests (the defaults are for real datasets)."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from sim.config import SimConfig, validate
+from sim.config import SimConfig, load_sim_config, validate
+
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def tiny_config(**scene) -> SimConfig:
@@ -22,3 +27,28 @@ def tiny_config(**scene) -> SimConfig:
 @pytest.fixture
 def tiny_cfg() -> SimConfig:
     return tiny_config()
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    """A tiny generated dataset for the model and adapter tests (6 scenes, 4 illuminations, 64 px)."""
+    from sim.generate import generate
+    cfg = tiny_config()
+    cfg.camera.size = 64
+    cfg.dataset.scenes = 6
+    cfg.dataset.seed = 3
+    cfg.dataset.test_fraction = 0.34
+    out = tmp_path_factory.mktemp("migg_tiny")
+    generate(cfg, out, workers=1, quiet=True)
+    return out
+
+
+def tiny_real_like_config() -> SimConfig:
+    """The real-like domain of configs/dataset_real_like.yaml at the tiny test size."""
+    cfg = load_sim_config(ROOT / "configs" / "dataset_real_like.yaml")
+    small = tiny_config()
+    cfg.camera.size, cfg.lighting.levels = 64, small.lighting.levels
+    cfg.scene.garments_min, cfg.scene.garments_max = small.scene.garments_min, small.scene.garments_max
+    cfg.scene.settle_max_s, cfg.scene.settle_min_s = small.scene.settle_max_s, small.scene.settle_min_s
+    cfg.dataset.scenes, cfg.dataset.test_fraction = 5, 0.4
+    return validate(cfg)

@@ -11,13 +11,19 @@ import graspall
 REPO = Path(__file__).resolve().parents[2]
 
 
-def test_graspall_never_imports_pybullet_or_zmq():
-    modules = [m.name for m in pkgutil.walk_packages(graspall.__path__, "graspall.")]
+def imported_after(package, unwanted: tuple[str, ...]) -> tuple[list[str], str]:
+    """Every module of ``package``, and which of ``unwanted`` a fresh interpreter holds after importing them all."""
+    modules = [m.name for m in pkgutil.walk_packages(package.__path__, package.__name__ + ".")]
     code = ("import importlib, sys\n"
             f"for m in {modules!r}: importlib.import_module(m)\n"
-            "print(sorted(k for k in ('pybullet', 'zmq') if k in sys.modules))")
+            f"print(sorted(k for k in {unwanted!r} if k in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]", out.stdout
+    return modules, out.stdout.strip()
+
+
+def test_graspall_never_imports_pybullet_or_zmq():
+    modules, found = imported_after(graspall, ("pybullet", "zmq"))
+    assert found == "[]", found
     assert "graspall.model.graspall_net" in modules and "graspall.train" in modules
 
 
@@ -26,3 +32,10 @@ def test_the_client_side_of_the_bridge_needs_no_simulator():
             "print(sorted(k for k in ('pybullet', 'sim') if k in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_the_adapters_need_neither_the_simulator_nor_the_network_stack():
+    import adapters
+    modules, found = imported_after(adapters, ("pybullet", "zmq", "sim"))
+    assert found == "[]", found
+    assert "adapters.train" in modules and "adapters.fda" in modules

@@ -1,0 +1,40 @@
+# Closed-loop grasp trials (run_sim.py) in the real-like domain: the protocol of
+# configs/sim_trials.yaml with the camera, light and fabrics of configs/dataset_real_like.yaml,
+# to show grasp success before and after adaptation:
+#   python run_sim.py --config configs/sim_trials_real_like.yaml --perception checkpoints/graspall.pt
+#   python run_sim.py --config configs/sim_trials_real_like.yaml --perception runs/adapt/model.pt
+trials: 15
+rounds: 3
+bins: [[0, 40], [40, 80], [80, 120]]
+attempts_per_scene: 2
+strategy: depth-optimal
+k: 50
+seed: 10000
+world:
+  scene:
+    garments_min: 1
+    garments_max: 2
+    fold_probability: 0.9
+    fabric_patterns: [heather, gingham, dots, solid]
+    fabric_saturation: [0.1, 0.6]
+    fabric_value: [0.2, 0.85]
+  camera:
+    size: 256
+  lighting:
+    elevation_deg: [15.0, 45.0]
+    bright_temperature_k: [4500.0, 6000.0]
+    dark_temperature_k: [2200.0, 3000.0]
+  sensor:
+    white_balance_k: 4800.0
+    full_well_e: 2500.0
+    read_noise_e: 6.0
+    black_level: 0.02
+    gamma: 2.4
+  optics:
+    vignetting: 0.35
+    blur_sigma_px: 0.7
+    response: filmic
+    white_balance_error: 0.06
+    jpeg_quality: 75
+  depth_noise:
+    enabled: true
