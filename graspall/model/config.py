@@ -38,6 +38,9 @@ class ModelConfig:
     # "library+live": to M_S and to this frame's depth-derived structure feature, so the depth that the
     # frame carries is used at inference (our default: in the dark, RGB alone has too little to go on).
     structure_source: str = "library+live"
+    # Ours, off by default (the paper's model): add the depth encoder's H/2..H/8 stages to the
+    # segmentation decoder's skips, so fine-scale depth reaches the mask (configs/models/graspall_depth_skips.yaml).
+    depth_skips: bool = False
     heads: int = 4  # heads of the channel-wise (transposed) attention
     # --- losses ---
     w_ce: float = 1.0

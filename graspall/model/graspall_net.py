@@ -32,8 +32,11 @@ class LightEncoder(nn.Module):
         self.encoder = Encoder(cin, max(width // 2, 1))
         self.lift = nn.Conv2d(4 * max(width // 2, 1), 4 * width, 1)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.lift(self.encoder(x)[-1])  # (B, 4w, H/16, W/16)
+    def forward(self, x: torch.Tensor, all_stages: bool = False):
+        """(B, 4w, H/16, W/16); with ``all_stages`` also the H/2, H/4, H/8 stage outputs (half width)."""
+        feats = self.encoder(x)
+        top = self.lift(feats[-1])
+        return (top, feats[:3]) if all_stages else top
 
 
 class GraspALL(nn.Module):
@@ -62,6 +65,12 @@ class GraspALL(nn.Module):
         self.str_attention = ChannelAttention(c, cfg.heads, kv_channels=kv) if kv else None
         self.mlp = nn.Sequential(nn.Conv2d(2 * c, 2 * c, 1), nn.ReLU(inplace=True), nn.Conv2d(2 * c, c, 1))
         self.seg_decoder = Decoder(w, cfg.num_classes)
+        # Optional (ours, off in the paper's model): the depth encoder's H/2..H/8 stages added to the
+        # decoder's skips through 1x1 convs, so fine-scale depth reaches the mask and not only the H/16
+        # bottleneck through the structural attention.
+        half = max(w // 2, 1)
+        self.depth_skips = (nn.ModuleList(nn.Conv2d(a, b, 1) for a, b in zip((half, 2 * half, 4 * half), (w, 2 * w, 4 * w)))
+                            if cfg.depth_skips else None)
         self.register_buffer("ce_weight", torch.ones(cfg.num_classes))  # set by the trainer from the data
 
     # --- 1. PLC -------------------------------------------------------------------------------
@@ -75,17 +84,18 @@ class GraspALL(nn.Module):
         return d.argmin(1), self.index.weights(d)
 
     # --- 3. structural modelling ------------------------------------------------------------------
-    def structure(self, depth: torch.Tensor, ids: torch.Tensor) -> torch.Tensor:
-        """F_s = F_de + Attn(Q = M_L^ID, K, V = F_de) (Eq. 6-7; the residual keeps depth detail)."""
-        f_de = self.depth_encoder(depth)  # (B, C, H/16, W/16)
+    def structure(self, depth: torch.Tensor, ids: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """F_s = F_de + Attn(Q = M_L^ID, K, V = F_de) (Eq. 6-7; the residual keeps depth detail), and the
+        depth encoder's finer stages (for ``depth_skips``)."""
+        f_de, stages = self.depth_encoder(depth, all_stages=True)  # (B, C, H/16, W/16)
         query = self.lrl.read(ids) if self.lrl is not None else f_de  # without M_L: depth queries itself
         if query.shape[-2:] != f_de.shape[-2:]:
             query = F.interpolate(query, size=f_de.shape[-2:], mode="bilinear", align_corners=False)
-        return f_de + self.structure_attention(query, f_de)
+        return f_de + self.structure_attention(query, f_de), stages
 
     # --- 4. segmentation --------------------------------------------------------------------------
     def segment(self, rgb: torch.Tensor, ids: torch.Tensor, f_s: torch.Tensor,
-                decomposed: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+                decomposed: tuple[torch.Tensor, torch.Tensor], depth_stages: list[torch.Tensor]) -> torch.Tensor:
         i_l, i_s = decomposed  # (B, 3, H, W), (B, 1, H, W)
         lum = self.lum_encoder(i_l)
         f_l = lum[-1]  # (B, C, H/16, W/16)
@@ -101,12 +111,16 @@ class GraspALL(nn.Module):
                 sources.append(f_s)
             f_str = f_str + self.str_attention(f_str, torch.cat(sources, 1))
         fused = self.mlp(torch.cat([f_str, f_l], 1))  # Eq. 10: MLP(Concat(F_S^en, F_L^en))
-        return self.seg_decoder(fused, lum[:3], size=rgb.shape[-2:])  # (B, K, H, W)
+        skips = lum[:3]
+        if self.depth_skips is not None:
+            skips = [f + proj(d) for f, proj, d in zip(skips, self.depth_skips, depth_stages)]
+        return self.seg_decoder(fused, skips, size=rgb.shape[-2:])  # (B, K, H, W)
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
         """Semantic logits (B, K, H, W) for RGB (B, 3, H, W) in [0, 1] and depth (B, 2, H, W)."""
         ids, _ = self.luminance_index(rgb)
-        return self.segment(rgb, ids, self.structure(depth, ids), self.decom(rgb))
+        f_s, depth_stages = self.structure(depth, ids)
+        return self.segment(rgb, ids, f_s, self.decom(rgb), depth_stages)
 
     def losses(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """All training losses for a batch; writes the libraries (EMA) as a side effect."""
@@ -123,7 +137,7 @@ class GraspALL(nn.Module):
             soft = weights * written / (weights * written).sum(1, keepdim=True).clamp_min(1e-12)
             out["sc"] = spectral_consistency(align[-1], self.lrl.read_soft(soft))
         # 3. structural modelling, M_S, L_bce
-        f_s = self.structure(batch["depth"], ids)
+        f_s, depth_stages = self.structure(batch["depth"], ids)
         edges = self.edge_decoder(f_s, size=rgb.shape[-2:])
         out["bce"] = F.binary_cross_entropy_with_logits(edges, batch["canny_max"])
         if self.srl is not None:
@@ -131,7 +145,7 @@ class GraspALL(nn.Module):
         # 4. segmentation and the decomposition it rests on
         decomposed = self.decom(rgb)
         out["retinex"] = decomposition_loss(self.decom, rgb, batch["rgb_max"], decomposed)
-        logits = self.segment(rgb, ids, f_s, decomposed)
+        logits = self.segment(rgb, ids, f_s, decomposed, depth_stages)
         out["ce"] = segmentation_loss(logits, batch["semantic"], self.ce_weight)
         weights_by_name = {"ce": cfg.w_ce, "align": cfg.w_align, "sc": cfg.w_sc, "bce": cfg.w_bce,
                            "retinex": cfg.w_retinex}
@@ -142,4 +156,5 @@ class GraspALL(nn.Module):
         """The parts that run on a frame at inference (for parameter counts)."""
         parts = [self.index, self.depth_encoder, self.structure_attention, self.decom, self.lum_encoder,
                  self.str_encoder, self.mlp, self.seg_decoder]
-        return parts + [m for m in (self.lum_attention, self.str_attention, self.lrl, self.srl) if m is not None]
+        return parts + [m for m in (self.lum_attention, self.str_attention, self.lrl, self.srl, self.depth_skips)
+                        if m is not None]

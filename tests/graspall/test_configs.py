@@ -25,8 +25,13 @@ def test_each_ablation_switches_off_exactly_its_part(name):
     assert {k: v for k, v in ablated.items() if full[k] != v} == ABLATIONS[name]
 
 
+def test_the_depth_skips_variant_differs_from_graspall_in_that_switch_alone():
+    full, variant = model_fields(CONFIGS / "graspall.yaml"), model_fields(CONFIGS / "models/graspall_depth_skips.yaml")
+    assert {k: v for k, v in variant.items() if full[k] != v} == {"depth_skips": True}
+
+
 def test_every_shipped_model_config_builds():
     paths = [CONFIGS / "graspall.yaml", *sorted((CONFIGS / "models").glob("*.yaml"))]
-    assert len(paths) == 10
+    assert len(paths) == 11
     for path in paths:
         build_model(load_config(ExperimentConfig, path).validate().model)

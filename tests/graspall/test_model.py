@@ -98,7 +98,7 @@ def test_without_l_sc_the_curves_get_no_gradient():
 @pytest.mark.parametrize("overrides", [
     {}, {"plc": "none"}, {"plc": "histogram-mean"}, {"use_lrl": False}, {"use_srl": False},
     {"structure_source": "library"}, {"use_srl": False, "structure_source": "library"},
-    {"architecture": "rgb"}, {"architecture": "early-fusion"}, {"architecture": "two-stream"},
+    {"architecture": "rgb"}, {"architecture": "early-fusion"}, {"architecture": "two-stream"}, {"depth_skips": True},
 ])
 def test_every_variant_trains_and_predicts_at_its_size(overrides):
     model = build_model(tiny_cfg(**overrides))
@@ -179,3 +179,16 @@ def test_prepare_resizes_and_encodes_height_above_the_median():
     rgb, enc = prepare(np.zeros((64, 64, 3), np.uint8), depth, 32, 0.1)
     assert rgb.shape == (32, 32, 3) and enc.shape == (2, 32, 32)
     assert np.isclose(enc[0].max(), 1.0) and enc[1, 0, 0] == 0.0 and enc[0, 0, 0] == 0.0
+
+
+def test_depth_skips_carry_fine_depth_to_the_mask():
+    plain, skipped = build_model(tiny_cfg()), build_model(tiny_cfg(depth_skips=True))
+    assert plain.depth_skips is None
+    skipped.losses(toy_batch())["ce"].backward()
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in skipped.depth_skips.parameters())
+    skipped.eval()
+    rgb = torch.rand(1, 3, 32, 32)
+    flat, step = torch.zeros(1, 2, 32, 32), torch.zeros(1, 2, 32, 32)
+    step[:, 0, :, 16:] = 1.0  # a depth edge only the fine stages resolve
+    with torch.no_grad():
+        assert not torch.allclose(skipped(rgb, flat), skipped(rgb, step))

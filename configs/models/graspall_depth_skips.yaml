@@ -1,0 +1,30 @@
+# GraspALL with the depth encoder's finer stages added to the decoder's skips (ours; model.depth_skips):
+#   python -m graspall.train --config configs/models/graspall_depth_skips.yaml --data data/migg --out runs/graspall_depth_skips
+# Everything else is configs/graspall.yaml.
+model:
+  architecture: graspall
+  input_size: 128        # frames are resized to this for the network; masks come back at frame size
+  width: 16
+  plc: learned           # learned | none (ablation Model-1) | histogram-mean
+  curves: 12             # N
+  curve_points: 256      # R
+  temperature: 0.02
+  curve_init: ladder
+  ema_alpha: 0.05
+  library_size: 8
+  use_lrl: true
+  use_srl: true
+  structure_source: library+live
+  depth_skips: true
+  w_ce: 1.0
+  w_align: 1.0
+  w_sc: 0.1
+  w_bce: 0.5
+  w_retinex: 0.5
+train:
+  steps: 3000
+  batch_size: 16
+  lr: 0.002
+  seed: 0
+  checkpoint_every: 250
+  log_every: 25
