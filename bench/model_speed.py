@@ -17,7 +17,7 @@ from graspall.evaluate import flops, frames_per_second
 from graspall.model import build_model, count_parameters
 from graspall.model.config import ExperimentConfig
 
-CONFIGS = {"graspall": "configs/graspall.yaml", "rgb": "configs/models/rgb.yaml",
+CONFIGS = {"graspall": "configs/graspall.yaml", "graspall-paper": "configs/models/graspall_paper.yaml", "rgb": "configs/models/rgb.yaml",
            "early-fusion": "configs/models/early_fusion.yaml", "two-stream": "configs/models/two_stream.yaml"}
 
 

@@ -1,8 +1,8 @@
 """GraspALL against the baselines (and any ablations present) on one dataset split, in the paper's Table 1 layout.
 
 ``python -m bench.segmentation --data data/migg`` evaluates every checkpoint it finds
-(``checkpoints/graspall.pt``, ``checkpoints/baselines/*.pt``, ``runs/graspall_*/model.pt`` (variants),
-``runs/ablation_*/model.pt``;
+(``checkpoints/graspall.pt`` (shipped), ``checkpoints/graspall_paper.pt`` (the paper's model as written),
+``checkpoints/baselines/*.pt``, ``runs/ablation_*/model.pt``;
 or ``--checkpoint NAME=PATH`` repeated) with ``graspall.evaluate``, prints the Markdown
 table, and saves bench/results/segmentation.json and docs/img/miou_vs_luminance.png.
 """
@@ -16,10 +16,10 @@ from graspall.evaluate import evaluate
 
 
 def default_checkpoints() -> dict[str, Path]:
-    found = {"graspall": Path("checkpoints/graspall.pt")}
+    found = {"graspall": Path("checkpoints/graspall.pt"), "graspall-paper": Path("checkpoints/graspall_paper.pt")}
     for name in ("rgb", "early_fusion", "two_stream"):
         found[name.replace("_", "-")] = Path(f"checkpoints/baselines/{name}.pt")
-    for path in sorted([*Path("runs").glob("graspall_*/model.pt"), *Path("runs").glob("ablation_*/model.pt")]):
+    for path in sorted(Path("runs").glob("ablation_*/model.pt")):
         found[path.parent.name.replace("_", "-")] = path
     return {k: v for k, v in found.items() if v.is_file()}
 

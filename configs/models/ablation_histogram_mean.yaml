@@ -2,6 +2,7 @@
 # python -m graspall.train --config configs/models/ablation_histogram_mean.yaml --data data/migg --out runs/ablation_histogram_mean
 model:
   architecture: graspall
+  depth_skips: true   # ablations of the shipped model
   plc: histogram-mean
 train:
   steps: 3000

@@ -2,6 +2,7 @@
 # python -m graspall.train --config configs/models/ablation_no_lrl.yaml --data data/migg --out runs/ablation_no_lrl
 model:
   architecture: graspall
+  depth_skips: true   # ablations of the shipped model
   use_lrl: false
 train:
   steps: 3000

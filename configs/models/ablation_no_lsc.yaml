@@ -2,6 +2,7 @@
 # python -m graspall.train --config configs/models/ablation_no_lsc.yaml --data data/migg --out runs/ablation_no_lsc
 model:
   architecture: graspall
+  depth_skips: true   # ablations of the shipped model
   w_sc: 0.0
 train:
   steps: 3000

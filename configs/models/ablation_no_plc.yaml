@@ -2,6 +2,7 @@
 # python -m graspall.train --config configs/models/ablation_no_plc.yaml --data data/migg --out runs/ablation_no_plc
 model:
   architecture: graspall
+  depth_skips: true   # ablations of the shipped model
   plc: none
 train:
   steps: 3000

@@ -2,6 +2,7 @@
 # python -m graspall.train --config configs/models/ablation_no_srl.yaml --data data/migg --out runs/ablation_no_srl
 model:
   architecture: graspall
+  depth_skips: true   # ablations of the shipped model
   use_srl: false
 train:
   steps: 3000

@@ -39,7 +39,8 @@ class ModelConfig:
     # frame carries is used at inference (our default: in the dark, RGB alone has too little to go on).
     structure_source: str = "library+live"
     # Ours, off by default (the paper's model): add the depth encoder's H/2..H/8 stages to the
-    # segmentation decoder's skips, so fine-scale depth reaches the mask (configs/models/graspall_depth_skips.yaml).
+    # segmentation decoder's skips, so fine-scale depth reaches the mask. On in the shipped configs/graspall.yaml;
+    # configs/models/graspall_paper.yaml is the paper's model as written.
     depth_skips: bool = False
     heads: int = 4  # heads of the channel-wise (transposed) attention
     # --- losses ---

@@ -38,7 +38,9 @@ def source_model(source_arrays, tmp_path_factory):
 def real_like(tmp_path_factory):
     """The real-like domain, generated and exported: (unlabelled target folder, labelled evaluation folder)."""
     root = tmp_path_factory.mktemp("real_like")
-    generate(tiny_real_like_config(), root / "data", workers=1, quiet=True)
+    # In worker processes: generating in this one leaves PyBullet state that shifts a later in-process
+    # run_sim by a hundredth of a grey level (tests/real/test_run_real.py compares it bit for bit).
+    generate(tiny_real_like_config(), root / "data", workers=2, quiet=True)
     n_target = export(root / "data", "train", root / "target", labels=False, progress=False)
     n_eval = export(root / "data", "test", root / "eval", labels=True, progress=False)
     assert n_target > 0 and n_eval > 0

@@ -25,9 +25,9 @@ def test_each_ablation_switches_off_exactly_its_part(name):
     assert {k: v for k, v in ablated.items() if full[k] != v} == ABLATIONS[name]
 
 
-def test_the_depth_skips_variant_differs_from_graspall_in_that_switch_alone():
-    full, variant = model_fields(CONFIGS / "graspall.yaml"), model_fields(CONFIGS / "models/graspall_depth_skips.yaml")
-    assert {k: v for k, v in variant.items() if full[k] != v} == {"depth_skips": True}
+def test_the_paper_model_differs_from_the_shipped_one_in_depth_skips_alone():
+    shipped, paper = model_fields(CONFIGS / "graspall.yaml"), model_fields(CONFIGS / "models/graspall_paper.yaml")
+    assert {k: v for k, v in paper.items() if shipped[k] != v} == {"depth_skips": False}
 
 
 def test_every_shipped_model_config_builds():

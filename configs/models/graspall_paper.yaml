@@ -1,6 +1,6 @@
-# GraspALL with the depth encoder's finer stages added to the decoder's skips (ours; model.depth_skips):
-#   python -m graspall.train --config configs/models/graspall_depth_skips.yaml --data data/migg --out runs/graspall_depth_skips
-# Everything else is configs/graspall.yaml.
+# GraspALL as the paper describes it (checkpoints/graspall_paper.pt): depth enters only at the H/16 bottleneck.
+#   python -m graspall.train --config configs/models/graspall_paper.yaml --data data/migg --out runs/graspall_paper
+# Every key is optional; the values are the code defaults (graspall/model/config.py) written out.
 model:
   architecture: graspall
   input_size: 128        # frames are resized to this for the network; masks come back at frame size
@@ -15,7 +15,7 @@ model:
   use_lrl: true
   use_srl: true
   structure_source: library+live
-  depth_skips: true
+  depth_skips: false     # the paper's model: no depth in the decoder's skips
   w_ce: 1.0
   w_align: 1.0
   w_sc: 0.1
