@@ -17,15 +17,8 @@ from pathlib import Path
 import cv2
 from tqdm import tqdm
 
-from graspall.dataset import DatasetError, MiggDataset, atomic_write_bytes
+from graspall.dataset import DatasetError, MiggDataset, atomic_write_bytes, png_bytes
 from graspall.imaging import depth_to_mm
-
-
-def _png(image) -> bytes:
-    ok, buf = cv2.imencode(".png", image)
-    if not ok:
-        raise OSError("PNG encoding failed")
-    return buf.tobytes()
 
 
 def export(data: str | Path, split: str, out: str | Path, labels: bool, progress: bool = True) -> int:
@@ -37,15 +30,15 @@ def export(data: str | Path, split: str, out: str | Path, labels: bool, progress
     out.mkdir(parents=True, exist_ok=True)
     count = 0
     for group in tqdm(ds.groups(), total=len(ds.scenes), desc=f"export {split}", disable=not progress):
-        shared = {"_depth": _png(depth_to_mm(group.depth))}  # one depth and one label per illumination group
+        shared = {"_depth": png_bytes(depth_to_mm(group.depth))}  # one depth and one label per illumination group
         if labels:
-            shared["_label"] = _png(group.semantic)
+            shared["_label"] = png_bytes(group.semantic)
         for level, rgb in enumerate(group.rgb):
             stem = f"s{group.meta['index']:06d}_l{level:02d}"
             for suffix, encoded in {"_rgb": None, **shared}.items():
                 path = out / f"{stem}{suffix}.png"
                 if not path.exists():
-                    atomic_write_bytes(path, encoded if encoded is not None else _png(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)))
+                    atomic_write_bytes(path, encoded if encoded is not None else png_bytes(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)))
             count += 1
     return count
 

@@ -42,10 +42,10 @@ from graspall.config import ConfigError, load_config, to_dict
 from graspall.data import GroupArrays, load_groups
 from graspall.dataset import DatasetError, atomic_write_bytes, atomic_write_json
 from graspall.evaluate import LUMINANCE_BINS, bin_name, confusion, miou
-from graspall.imaging import GREY_WEIGHTS
 from graspall.model import CheckpointError, load_model, load_weights, read_checkpoint, save_checkpoint
 from graspall.model.config import ExperimentConfig
 from graspall.model.inputs import to_tensors
+from graspall.model.plc import histogram_mean
 from graspall.segmenter import predict_logits
 from graspall.train import CsvLog, prepare_run
 
@@ -59,12 +59,6 @@ def poly_lr(step: int, stage: StageConfig) -> float:
 
 
 # --- FDA with luminance-matched target frames --------------------------------------------------
-def frame_luminance(rgb: torch.Tensor) -> np.ndarray:
-    """Mean grey level 0-255 of (B, 3, H, W) images in [0, 1]."""
-    weights = torch.as_tensor(GREY_WEIGHTS, dtype=rgb.dtype).view(1, 3, 1, 1)
-    return (255.0 * (rgb * weights).sum(1).mean((1, 2))).numpy()
-
-
 class TargetSampler:
     """Target frames for restyling: random, or among the ``window`` nearest in luminance to each source frame."""
 
@@ -89,7 +83,7 @@ def restyle(batch: dict[str, torch.Tensor], sampler: TargetSampler, L: float, rn
     """The source batch with its input and its brightest-image target restyled by FDA."""
     out = dict(batch)
     for key in ("rgb", "rgb_max"):
-        picks = sampler.pick(frame_luminance(batch[key]), rng)
+        picks = sampler.pick(histogram_mean(batch[key]).numpy(), rng)
         out[key] = fda(batch[key], sampler.images(picks), L)
     return out
 

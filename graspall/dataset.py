@@ -73,7 +73,8 @@ def atomic_write_json(path: Path, obj) -> None:
     atomic_write_bytes(path, (json.dumps(obj, indent=1) + "\n").encode())
 
 
-def _png(image: np.ndarray) -> bytes:
+def png_bytes(image: np.ndarray) -> bytes:
+    """``image`` encoded as PNG (8- or 16-bit, 1 or 3 channels in OpenCV's BGR order)."""
     ok, buf = cv2.imencode(".png", image)
     if not ok:
         raise DatasetError(f"could not encode a {image.dtype} {image.shape} image as PNG")
@@ -91,10 +92,10 @@ def write_scene(root: Path, index: int, rgb: list[np.ndarray], depth_m: np.ndarr
     tmp.mkdir(parents=True)
     try:
         for level, image in enumerate(rgb):
-            (tmp / rgb_name(level)).write_bytes(_png(cv2.cvtColor(image, cv2.COLOR_RGB2BGR)))
-        (tmp / "depth.png").write_bytes(_png(depth_to_mm(depth_m)))
-        (tmp / "semantic.png").write_bytes(_png(semantic.astype(np.uint8)))
-        (tmp / "instance.png").write_bytes(_png(instance.astype(np.uint8)))
+            (tmp / rgb_name(level)).write_bytes(png_bytes(cv2.cvtColor(image, cv2.COLOR_RGB2BGR)))
+        (tmp / "depth.png").write_bytes(png_bytes(depth_to_mm(depth_m)))
+        (tmp / "semantic.png").write_bytes(png_bytes(semantic.astype(np.uint8)))
+        (tmp / "instance.png").write_bytes(png_bytes(instance.astype(np.uint8)))
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
         os.rename(tmp, final)
     except BaseException:
