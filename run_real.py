@@ -18,7 +18,7 @@ from typing import Callable
 from graspall import DEFAULT_CHECKPOINT
 from graspall.config import ConfigError, to_dict
 from graspall.hal import RobotError
-from graspall.loop import Attempt, GraspLoop
+from graspall.loop import NOTHING_SEEN, Attempt, GraspLoop
 from graspall.trials import attempt_row, bin_label, bin_of, print_table, record_attempt, summarise, write_outputs
 from real.client import BridgeClient, BridgeRobot, DryRunRobot
 from real.config import BridgeConfig, load_bridge_config
@@ -35,6 +35,14 @@ def ask_operator(a: Attempt, prompt: Callable[[str], str] = input) -> dict:
             ok = answer.strip().lower().startswith("y")
             return {"success": ok, "reason": "" if ok else "operator: not in its basket",
                     "lifted": a.basket if ok else None, "inside_fraction": 1.0 if ok else 0.0}
+
+
+def garment_left(prompt: Callable[[str], str] = input) -> bool:
+    """Ask the operator whether a garment is still in the workspace after the model saw none."""
+    while True:
+        answer = prompt("the model sees no garment. Is one still in the workspace? [y/n] ").strip().lower()
+        if answer in ("y", "yes", "n", "no"):
+            return answer.startswith("y")
 
 
 def _keep(rows: list[dict], row: dict, a: Attempt, record: Path | None) -> None:
@@ -57,7 +65,9 @@ def run_schedule(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path 
                          protocol["approach_height_m"])
 
         def on_attempt(a: Attempt) -> None:
-            o = robot.outcome(a.luminance, a.holding, a.placed, a.basket)
+            o = robot.outcome(a.luminance, a.holding, a.placed, a.basket, a.pixel)
+            if not o["counted"]:
+                return  # the twin's scene is cleared: nothing was left to miss
             _keep(rows, attempt_row(o["round"], len(rows), o["scene"], o["scene_type"], o["bin"], a, o), a, record)
 
         loop.run(on_attempt)
@@ -71,6 +81,8 @@ def run_cell(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path | No
                      cfg.loop.k, cfg.loop.attempts, cfg.loop.approach_height_m)
 
     def on_attempt(a: Attempt) -> None:
+        if a.reason == NOTHING_SEEN and not dry_run and not garment_left(prompt):
+            return  # the workspace is clear: the look that found nothing is no attempt
         o = ({"success": False, "reason": a.reason, "lifted": None, "inside_fraction": 0.0} if dry_run
              else ask_operator(a, prompt))
         b = bin_of(a.luminance, bins)

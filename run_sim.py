@@ -13,68 +13,12 @@ import sys
 import time
 from pathlib import Path
 
-from tqdm import tqdm
-
 from graspall import DEFAULT_CHECKPOINT
 from graspall.config import ConfigError, load_config, to_dict
 from graspall.grasp import STRATEGIES
-from graspall.loop import Attempt, GraspLoop
-from graspall.trials import attempt_row, bin_label, print_table, record_attempt, summarise, write_outputs
+from graspall.trials import print_table, summarise, write_outputs
 from sim.config import TrialConfig, validate_trials
-
-
-def make_perception(spec: str, categories: list[str]):
-    """``(robot) -> segmenter`` for 'oracle' or a checkpoint path; checks the checkpoint before any trial."""
-    if spec == "oracle":
-        from sim.backend import OracleSegmenter
-        return OracleSegmenter
-    if not Path(spec).is_file():
-        raise ConfigError(f"--perception: checkpoint {spec} does not exist "
-                          "(use 'oracle' or a checkpoint written by python -m graspall.train)")
-    from graspall.model import CheckpointError
-    from graspall.segmenter import ModelSegmenter
-    try:
-        segmenter = ModelSegmenter(spec, class_names=categories)
-    except CheckpointError as exc:
-        raise ConfigError(f"--perception: {exc}") from exc
-    return lambda robot: segmenter
-
-
-def run_trials(cfg: TrialConfig, record: Path | None = None, gui: bool = False, quiet: bool = False,
-               perception=None) -> list[dict]:
-    """All rounds of trials; one row per attempt. ``perception`` is a ``(robot) -> segmenter`` (default: oracle)."""
-    from sim.backend import OracleSegmenter, SimRobot
-    from sim.trials import TrialSchedule, TrialWorld
-    perception = perception or OracleSegmenter
-    tw = TrialWorld(cfg, gui=gui)
-    schedule = TrialSchedule(tw, SimRobot)
-    categories = list(cfg.world.scene.categories)
-    rows: list[dict] = []
-    progress = tqdm(total=cfg.rounds * len(cfg.bins) * cfg.trials, desc="attempts", unit="attempt", disable=quiet)
-    try:
-        while (ep := schedule.next_episode()) is not None:
-            robot = ep.robot
-            loop = GraspLoop(robot, perception(robot), categories, cfg.strategy, cfg.k, ep.budget,
-                             cfg.arm.approach_height_m)
-
-            def on_attempt(a: Attempt, ep=ep, robot=robot) -> None:
-                b = schedule.count(ep, a.luminance)
-                outcome = tw.judge(robot.last_lifted if a.holding else None, a.basket if a.placed else None)
-                row = attempt_row(ep.round, len(rows), ep.scene, ep.scene_type, bin_label(cfg.bins, b), a,
-                                  vars(outcome) | {"lifted": outcome.garment_category})
-                row["robot_seconds"] = {k: round(v, 3) for k, v in robot.timing.items()}
-                for k in robot.timing:
-                    robot.timing[k] = 0.0
-                rows.append(row)
-                progress.update(1)
-                if record is not None:
-                    record_attempt(record, row, a)
-
-            loop.run(on_attempt)
-    finally:
-        progress.close()
-        tw.close()
-    return rows
+from sim.run import make_perception, run_trials
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,7 +14,7 @@ import numpy as np
 
 from graspall.config import load_config
 from bench.report import report
-from run_sim import run_trials
+from sim.run import run_trials
 from sim.config import TrialConfig, validate_trials
 
 

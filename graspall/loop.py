@@ -12,9 +12,12 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from graspall.grasp import STRATEGIES, NoGraspError, choose, deproject
+from graspall.grasp import STRATEGIES, GraspPixel, NoGraspError, choose, deproject
 from graspall.hal import Observation, Robot
 from graspall.imaging import luminance
+
+
+NOTHING_SEEN = "the segmentation shows no garment to grasp"
 
 
 class Segmenter(Protocol):
@@ -74,11 +77,8 @@ class GraspLoop:
         self.retry_exclusion_m = retry_exclusion_m
         self._failed_points: list[np.ndarray] = []
 
-    def attempt(self, index: int = 0) -> Attempt | None:
-        """One attempt; ``None`` when the segmentation shows nothing left to grasp."""
-        t0 = time.perf_counter()
-        obs = self.robot.observe()
-        t1 = time.perf_counter()
+    def plan(self, obs: Observation) -> tuple[np.ndarray, GraspPixel | None]:
+        """The segmentation cut to the workspace (minus failed points), and the grasp it gives, if any."""
         mask = self.segmenter.segment(obs)
         if mask.shape != obs.depth.shape:
             raise ValueError(f"segmenter returned a {mask.shape} mask for a {obs.depth.shape} frame")
@@ -87,12 +87,24 @@ class GraspLoop:
         for p in self._failed_points:
             keep &= np.linalg.norm(points - p, axis=-1) > self.retry_exclusion_m
         mask = np.where(keep, mask, 0).astype(np.uint8)
+        try:
+            return mask, choose(self.strategy, mask, obs.depth, self.k)
+        except NoGraspError:
+            return mask, None
+
+    def attempt(self, index: int = 0) -> Attempt:
+        """One attempt. When the segmentation shows nothing to grasp, the attempt has no basket and
+        ``reason`` NOTHING_SEEN; whether that was a miss or an empty workspace is the judge's call."""
+        t0 = time.perf_counter()
+        obs = self.robot.observe()
+        t1 = time.perf_counter()
+        mask, g = self.plan(obs)
         t2 = time.perf_counter()
         a = Attempt(index, luminance(obs.rgb), observation=obs, mask=mask)
-        try:
-            g = choose(self.strategy, mask, obs.depth, self.k)
-        except NoGraspError:
-            return None
+        if g is None:
+            a.reason = NOTHING_SEEN
+            a.seconds = {"observe": t1 - t0, "perception": t2 - t1}
+            return a
         a.class_id, a.pixel = g.class_id, (g.u, g.v)
         a.basket = self.class_names[g.class_id - 1]
         depth = float(obs.depth[g.v, g.u])
@@ -116,14 +128,14 @@ class GraspLoop:
         return a
 
     def run(self, on_attempt: Callable[[Attempt], None] | None = None, max_attempts: int | None = None) -> list[Attempt]:
-        """Attempt until nothing is left to grasp or the budget is spent."""
+        """Attempt until the segmentation shows nothing to grasp (reported, then the run ends) or the budget is spent."""
         self._failed_points = []
         out = []
         for i in range(self.max_attempts if max_attempts is None else max_attempts):
             a = self.attempt(i)
-            if a is None:
-                break
             if on_attempt is not None:
                 on_attempt(a)
             out.append(a)
+            if a.reason == NOTHING_SEEN:
+                break
         return out

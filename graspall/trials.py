@@ -30,10 +30,11 @@ def bin_label(bins: list[list[float]], index: int) -> str:
 
 
 def attempt_row(rnd: int, index: int, scene: int, scene_type: str, bin_name: str, a: Attempt, outcome: dict) -> dict:
-    """One attempt as a row; ``outcome`` holds success, reason, lifted (category or None), inside_fraction."""
+    """One attempt as a row; ``outcome`` holds success, reason, lifted (category or None), inside_fraction,
+    and where the world knows it, target (the true category under the chosen pixel)."""
     return {"round": rnd, "attempt": index, "scene": scene, "scene_type": scene_type,
             "luminance": round(a.luminance, 2), "bin": bin_name, "predicted": a.basket,
-            "lifted": outcome["lifted"], "success": bool(outcome["success"]),
+            "lifted": outcome["lifted"], "target": outcome.get("target"), "success": bool(outcome["success"]),
             "reason": a.reason if not a.holding else (outcome["reason"] or a.reason),
             "inside_fraction": round(float(outcome["inside_fraction"]), 3), "pixel": a.pixel,
             "point_base": None if a.point_base is None else [round(x, 4) for x in a.point_base],

@@ -227,9 +227,12 @@ class BridgeRobot(Robot):
             self._set_workspace(body["workspace"])
         return body
 
-    def outcome(self, luminance: float, holding: bool, placed: bool, basket: str | None) -> dict:
+    def outcome(self, luminance: float, holding: bool, placed: bool, basket: str | None,
+                pixel: tuple[int, int] | None = None) -> dict:
+        """The sim twin's verdict on an attempt; ``counted`` is false when a cleared scene's last look is no attempt."""
         return self.client.call("outcome", {"luminance": float(luminance), "holding": bool(holding),
-                                            "placed": bool(placed), "basket": basket}).body
+                                            "placed": bool(placed), "basket": basket,
+                                            "pixel": None if pixel is None else [int(x) for x in pixel]}).body
 
 
 class DryRunRobot(Robot):

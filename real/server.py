@@ -311,6 +311,12 @@ class BridgeServer:
                           "placed": bool(b.get("placed")), "basket": b.get("basket")}
                 if report["placed"]:
                     P.text(b, "basket")
+                if b.get("pixel") is not None:
+                    pixel = P.vector(b, "pixel", 2)
+                    if (pixel < 0).any() or (pixel != np.round(pixel)).any():
+                        raise P.ProtocolError(P.BAD_REQUEST, f"field 'pixel': expected two non-negative integers "
+                                              f"(u, v), got {b['pixel']!r}")
+                    report["pixel"] = [int(x) for x in pixel]
                 return d.outcome(report), {}
             return outcome
         raise AssertionError(f"unhandled request type {req.type}")  # decode() admits only REQUEST_TYPES

@@ -25,6 +25,7 @@ class SimRobot(Robot):
         self.rng = rng
         self.light: IlluminationSetting | None = None
         self._oracle: np.ndarray | None = None
+        self._last_obs: Observation | None = None
         self._stopped = False
         self.timing = {"physics_s": 0.0, "render_s": 0.0, "planning_s": 0.0}
         self.last_lifted: int | None = None  # cloth body the last pick lifted (for the judge)
@@ -65,7 +66,8 @@ class SimRobot(Robot):
         world = self.tw.cfg.world
         depth = apply_depth_noise(base.depth, base.rgb @ GREY_WEIGHTS, cam.intrinsics, world.depth_noise, self.rng)
         depth = mm_to_depth(depth_to_mm(depth))
-        return Observation(rgb, depth, cam.intrinsics.copy(), T_base_cam, time.time())
+        self._last_obs = Observation(rgb, depth, cam.intrinsics.copy(), T_base_cam, time.time())
+        return self._last_obs
 
     def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
         self._check_running()
@@ -161,6 +163,12 @@ class SimRobot(Robot):
         if self._oracle is None:
             raise RobotError("observe() first: the oracle mask belongs to an observation")
         return self._oracle
+
+    def garment_in_workspace(self) -> bool:
+        """Does the last observation show, in truth, a garment pixel with depth inside the workspace?"""
+        from graspall.loop import base_points, workspace_mask
+        truth, obs = self.oracle_mask(), self._last_obs
+        return bool(((truth > 0) & workspace_mask(obs.depth, base_points(obs), self.workspace)).any())
 
     def _to_base(self, p_world: np.ndarray) -> np.ndarray:
         return (self.tw.arm.T_base_world @ np.append(p_world, 1.0))[:3]

@@ -9,10 +9,11 @@ inside that basket.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
+from graspall.trials import bin_label
 from sim.baskets import Basket, basket_layout, build_basket
 from sim.config import TrialConfig
 from sim.robot import SimArm
@@ -191,17 +192,28 @@ class TrialSchedule:
     """Which scene comes next, lit for which bin, so that every round gets ``cfg.trials`` attempts per bin.
 
     ``run_sim.py`` and the sim twin behind the bridge both walk this schedule, so the same
-    seeds give the same scenes, lights and budgets over either path.
+    seeds give the same scenes, lights and budgets over either path. A round's scenes
+    depend only on (seed, round, scene number), so ``rounds`` may pick a subset: the
+    benchmark runs each round in its own process and gets the rounds a whole run would.
     """
 
-    def __init__(self, tw: TrialWorld, robot_factory: Callable[[TrialWorld, np.random.Generator], "SimRobot"]):
+    def __init__(self, tw: TrialWorld, robot_factory: Callable[[TrialWorld, np.random.Generator], "SimRobot"],
+                 rounds: Sequence[int] | None = None):
         self.tw, self.cfg, self.robot_factory = tw, tw.cfg, robot_factory
-        self.round, self.scene_no = 0, 0
+        self.rounds = list(range(self.cfg.rounds)) if rounds is None else list(rounds)
+        bad = [r for r in self.rounds if not 0 <= r < self.cfg.rounds]
+        if bad:
+            raise ValueError(f"rounds {bad} are outside the config's {self.cfg.rounds} rounds")
+        self._next_round, self.scene_no = 0, 0
         self.counts = [0] * len(self.cfg.bins)
 
     @property
     def done(self) -> bool:
-        return self.round >= self.cfg.rounds
+        return self._next_round >= len(self.rounds)
+
+    @property
+    def round(self) -> int:
+        return self.rounds[self._next_round]
 
     def next_episode(self) -> Episode | None:
         """Build and light the next scene; ``None`` when every round is complete."""
@@ -210,7 +222,7 @@ class TrialSchedule:
         cfg = self.cfg
         while not self.done:
             if min(self.counts) >= cfg.trials:
-                self.round, self.scene_no, self.counts = self.round + 1, 0, [0] * len(cfg.bins)
+                self._next_round, self.scene_no, self.counts = self._next_round + 1, 0, [0] * len(cfg.bins)
                 continue
             target = int(np.argmin(self.counts))
             rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, self.round, self.scene_no]))
@@ -236,3 +248,29 @@ class TrialSchedule:
         b = episode.bin if b is None else b  # the same light; a removed garment can nudge the mean
         self.counts[b] += 1
         return b
+
+    def judge(self, episode: Episode, luminance: float, holding: bool, placed: bool, basket: str | None,
+              pixel: Sequence[int] | None = None) -> dict | None:
+        """Count and judge one attempt the loop reported; ``None`` when it is not an attempt at all.
+
+        ``basket`` is None when the segmentation showed nothing to grasp. That is an attempt
+        (a failed one) while a garment is still in view of the workspace, and the end of the
+        scene, not counted, once every garment is in a basket or out of reach: failures stay
+        in the denominator, a cleared scene adds nothing to it. ``target`` is the true
+        category under the chosen pixel (None for background), for per-category success.
+        """
+        robot = episode.robot
+        truth = robot.oracle_mask()
+        if pixel is not None and not (0 <= pixel[0] < truth.shape[1] and 0 <= pixel[1] < truth.shape[0]):
+            raise ValueError(f"pixel {list(pixel)} is outside the {truth.shape[1]} x {truth.shape[0]} frame")
+        if basket is None and not robot.garment_in_workspace():
+            return None
+        b = self.count(episode, luminance)
+        o = self.tw.judge(robot.last_lifted if holding else None, basket if placed else None)
+        reason = o.reason if basket is not None else "the segmentation showed no garment, though one was left"
+        target_id = int(truth[pixel[1], pixel[0]]) if pixel is not None else 0
+        categories = self.cfg.world.scene.categories
+        return {"success": o.success, "reason": reason, "lifted": o.garment_category,
+                "inside_fraction": o.inside_fraction, "bin": bin_label(self.cfg.bins, b),
+                "round": episode.round, "scene": episode.scene, "scene_type": episode.scene_type,
+                "target": categories[target_id - 1] if target_id > 0 else None}

@@ -106,16 +106,16 @@ class SimTwinDriver(Driver):
                          "approach_height_m": self.trials.arm.approach_height_m}}
 
     def outcome(self, report: dict) -> dict:
-        """Count the attempt in its bin and have the world judge it: ``report`` holds luminance, holding, placed, basket."""
-        ep = self.episode
-        if ep is None:
+        """Count the attempt in its bin and have the world judge it (``TrialSchedule.judge``): ``report`` holds
+        luminance, holding, placed, basket and pixel. ``counted`` is false for the report of a cleared scene."""
+        if self.episode is None:
             raise RobotError("no scene yet: request 'scene' first")
-        b = self.schedule.count(ep, report["luminance"])
-        o = self.tw.judge(ep.robot.last_lifted if report["holding"] else None,
-                          report["basket"] if report["placed"] else None)
-        return {"success": o.success, "reason": o.reason, "lifted": o.garment_category,
-                "inside_fraction": o.inside_fraction, "bin": bin_label(self.trials.bins, b),
-                "round": ep.round, "scene": ep.scene, "scene_type": ep.scene_type}
+        try:
+            o = self.schedule.judge(self.episode, report["luminance"], report["holding"], report["placed"],
+                                    report["basket"], report.get("pixel"))
+        except ValueError as exc:
+            raise RobotError(f"outcome: {exc}") from None
+        return {"counted": False} if o is None else {"counted": True, **o}
 
     def close(self) -> None:
         self.tw.close()

@@ -76,6 +76,10 @@ def test_garbage_truncated_oversized_and_wrong_version_are_answered_and_the_serv
         assert reply_to(s, [json.dumps({**header, "type": "explode"}).encode()]).error["code"] == P.UNKNOWN_TYPE
         pick = P.encode(P.request("pick", 7, {"point_base": ["a", 0, 0]}))
         assert reply_to(s, pick).error["code"] == P.BAD_REQUEST
+        outcome = P.encode(P.request("outcome", 9, {"luminance": 50.0, "holding": False, "placed": False,
+                                                    "basket": None, "pixel": [-3, 1.5]}))
+        refused = reply_to(s, outcome).error
+        assert refused["code"] == P.BAD_REQUEST and "pixel" in refused["message"]
         assert reply_to(s, [b"{}"] * 20).error["code"] == P.BAD_MESSAGE
         ok = reply_to(s, P.encode(P.request("hello", 8)))
         assert ok.ok and ok.body["version"] == P.PROTOCOL_VERSION

@@ -2,17 +2,21 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 
 import run_real
-import run_sim
 from graspall import DEFAULT_CHECKPOINT
 from graspall.segmenter import ModelSegmenter
 from real.client import BridgeRobot
 from real.config import load_bridge_config
 
 from .twin_servers import TwinServer
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_run_real_over_curve_gives_the_trials_run_sim_gives_on_the_same_seeds(tmp_path):
@@ -22,7 +26,11 @@ def test_run_real_over_curve_gives_the_trials_run_sim_gives_on_the_same_seeds(tm
                               "--out", str(tmp_path / "real")]) == 0
     finally:
         server.stop()
-    assert run_sim.main(["--config", str(server.folder / "trials.yaml"), "--out", str(tmp_path / "sim")]) == 0
+    # run_sim in a process of its own, as the twin has one: PyBullet keeps process-wide state that nudges a
+    # simulation run after others in the same process (graspall.parallel), so this test's order must not matter.
+    done = subprocess.run([sys.executable, "run_sim.py", "--config", str(server.folder / "trials.yaml"),
+                           "--out", str(tmp_path / "sim")], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
     real = json.loads((tmp_path / "real" / "summary.json").read_text())
     sim = json.loads((tmp_path / "sim" / "summary.json").read_text())
     assert real["attempts"] == sim["attempts"] == 3
@@ -64,7 +72,7 @@ def test_a_real_cell_asks_the_operator_about_every_held_garment(tmp_path):
         server.stop()
     assert 1 <= len(rows) <= 2
     # Asked exactly about the garments that were held, and each "y" made that attempt a success.
-    assert len(asked) == sum(r["success"] for r in rows)
+    assert len([q for q in asked if "basket" in q]) == sum(r["success"] for r in rows)
     assert all(r["scene_type"] == "real" and "operator" not in r["reason"] for r in rows)
     assert all(np.isfinite(r["luminance"]) for r in rows)
 
@@ -76,3 +84,9 @@ def test_ask_operator_repeats_until_it_gets_an_answer():
     verdict = run_real.ask_operator(a, prompt=lambda q: next(answers))
     assert verdict["success"] is False and "operator" in verdict["reason"]
     assert run_real.ask_operator(Attempt(1, 50.0, holding=False, reason="unreachable: x"))["reason"] == "unreachable: x"
+
+
+def test_an_empty_look_on_a_real_cell_counts_only_if_the_operator_sees_a_garment_left():
+    answers = iter(["perhaps", "y"])
+    assert run_real.garment_left(lambda q: next(answers)) is True
+    assert run_real.garment_left(lambda q: "n") is False

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from graspall.grasp import deproject, depth_optimal
-from graspall.loop import GraspLoop
+from graspall.loop import NOTHING_SEEN, GraspLoop
 from sim.backend import OracleSegmenter, SimRobot
 from sim.config import TrialConfig, validate_trials
 from sim.lighting import sample_ladder
-from sim.trials import TrialWorld
+from sim.trials import Episode, TrialSchedule, TrialWorld
 
 
 def _cfg() -> TrialConfig:
@@ -105,14 +105,37 @@ def test_unknown_basket_is_refused(tw):
         robot.place("cape")
 
 
+def _judged_run(tw, robot, segmenter, max_attempts=3):
+    """Run the loop on the current scene with the trial schedule's judge; (attempts, verdicts)."""
+    schedule = TrialSchedule(tw, SimRobot)
+    ep = Episode(0, 0, tw.state.layout.scene_type, robot, 0, max_attempts)
+    loop = GraspLoop(robot, segmenter, list(tw.cfg.world.scene.categories), max_attempts=max_attempts)
+    verdicts = []
+    attempts = loop.run(lambda a: verdicts.append(schedule.judge(ep, a.luminance, a.holding, a.placed, a.basket,
+                                                                 a.pixel)))
+    return attempts, verdicts, schedule
+
+
 def test_grasp_loop_with_the_oracle_clears_a_scene(tw):
     robot = _robot(tw, 1, ["sock"])
-    loop = GraspLoop(robot, OracleSegmenter(robot), list(tw.cfg.world.scene.categories), max_attempts=3)
-    outcomes = []
-    attempts = loop.run(lambda a: outcomes.append(tw.judge(robot.last_lifted if a.holding else None,
-                                                           a.basket if a.placed else None)))
-    assert attempts and attempts[0].basket == "sock" and outcomes[0].success
-    assert len(attempts) == 1, "once the sock is in its basket nothing is left to grasp"
+    attempts, verdicts, schedule = _judged_run(tw, robot, OracleSegmenter(robot))
+    assert attempts[0].basket == "sock" and verdicts[0]["success"] and verdicts[0]["target"] == "sock"
+    assert len(attempts) == 2 and attempts[1].reason == NOTHING_SEEN, "once the sock is in its basket nothing is left"
+    assert verdicts[1] is None, "the look at a cleared scene is not an attempt"
+    assert sum(schedule.counts) == 1
+
+
+class _Blind:
+    def segment(self, observation):
+        return np.zeros(observation.depth.shape, np.uint8)
+
+
+def test_a_model_that_sees_nothing_while_a_garment_lies_there_fails_the_attempt(tw):
+    robot = _robot(tw, 1, ["sock"])
+    attempts, verdicts, schedule = _judged_run(tw, robot, _Blind())
+    assert len(attempts) == 1 and attempts[0].reason == NOTHING_SEEN
+    assert verdicts[0] is not None and not verdicts[0]["success"], "a missed garment must stay in the denominator"
+    assert "no garment" in verdicts[0]["reason"] and sum(schedule.counts) == 1
 
 
 def test_unreachable_baskets_or_patch_are_refused_before_running(tmp_path, capsys):
