@@ -11,7 +11,6 @@ import contextlib
 import fcntl
 import hashlib
 import json
-import multiprocessing as mp
 import os
 import sys
 import time
@@ -22,6 +21,7 @@ import yaml
 from tqdm import tqdm
 
 from graspall.config import ConfigError, to_dict
+from graspall.parallel import ParallelError, run_jobs
 from graspall.dataset import (FORMAT_VERSION, DatasetError, atomic_write_bytes, atomic_write_json, complete_scenes,
                               read_header, remove_stale_temporaries, split_of, write_manifest, write_scene)
 from sim.config import SimConfig, load_sim_config, validate
@@ -141,25 +141,19 @@ def generate_scene(index: int) -> dict:
             "render_s": t2 - t1, "write_s": t3 - t2, "images": len(cap.rgb)}
 
 
-def _run_inline(cfg: SimConfig, out: Path, fp: str, pending: list[int], progress) -> list[dict]:
-    _init_worker(cfg, out, fp, None)  # in-process: no parent to outlive
-    try:
-        results = []
-        for index in pending:
-            results.append(generate_scene(index))
-            progress.update(1)
-        return results
-    finally:
-        _WORLD.close()
+def generate(cfg: SimConfig, out: Path, workers: int = 1, allow_mixed: bool = False, quiet: bool = False,
+             ray_address: str | None = None, split: str | None = None) -> dict:
+    """Generate every missing scene of ``cfg`` (or only those of ``split``) into ``out``; returns a run summary.
 
-
-def generate(cfg: SimConfig, out: Path, workers: int = 1, allow_mixed: bool = False, quiet: bool = False) -> dict:
-    """Generate every missing scene of ``cfg`` into ``out``; returns a run summary."""
+    ``workers`` local processes, or Ray actors on the cluster at ``ray_address`` (``graspall.parallel``).
+    """
     validate(cfg)
+    if split not in (None, "train", "test"):
+        raise ConfigError(f"split: expected 'train', 'test' or none, got {split!r}")
     out = Path(out)
     fp = prepare_folder(out, cfg, allow_mixed)
     with _exclusive(out):
-        return _generate_locked(cfg, out, fp, workers, quiet)
+        return _generate_locked(cfg, out, fp, workers, quiet, ray_address, split)
 
 
 @contextlib.contextmanager
@@ -178,22 +172,26 @@ def _exclusive(out: Path):
         lock.close()
 
 
-def _generate_locked(cfg: SimConfig, out: Path, fp: str, workers: int, quiet: bool) -> dict:
+def _generate_locked(cfg: SimConfig, out: Path, fp: str, workers: int, quiet: bool, ray_address: str | None,
+                     split: str | None) -> dict:
     stale = remove_stale_temporaries(out)
     done = set(complete_scenes(out))
-    pending = [i for i in range(cfg.dataset.scenes) if i not in done]
+    pending = [i for i in range(cfg.dataset.scenes) if i not in done
+               and (split is None or split_of(cfg.dataset.seed, i, cfg.dataset.test_fraction) == split)]
     t0 = time.perf_counter()
     progress = tqdm(total=len(pending), desc="scenes", unit="scene", disable=quiet)
-    if workers <= 1 or len(pending) <= 1:
-        results = _run_inline(cfg, out, fp, pending, progress)
-    else:
-        ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no pybullet state forked
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(cfg, out, fp, os.getpid())) as pool:
-            results = []
-            for r in pool.imap_unordered(generate_scene, pending):
-                results.append(r)
-                progress.update(1)
-    progress.close()
+    inline = ray_address is None and (workers <= 1 or len(pending) <= 1)
+    # A local worker exits if the run that spawned it dies; a Ray actor's parent is Ray's, not ours.
+    owner = None if inline or ray_address is not None else os.getpid()
+    results = []
+    try:
+        for r in run_jobs(generate_scene, pending, workers, _init_worker, (cfg, out, fp, owner), ray_address):
+            results.append(r)
+            progress.update(1)
+    finally:
+        progress.close()
+        if inline and _WORLD is not None:
+            _WORLD.close()
     wall = time.perf_counter() - t0
     manifest = write_manifest(out)
     return {"generated": len(results), "already_complete": len(done), "stale_removed": stale,
@@ -208,6 +206,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenes", type=int, help="override dataset.scenes")
     ap.add_argument("--seed", type=int, help="override dataset.seed")
     ap.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)), help="processes (default: cores)")
+    ap.add_argument("--ray-address", metavar="ADDR",
+                    help="generate on a Ray cluster ('local' starts one here; needs the ray extra and a shared --out)")
+    ap.add_argument("--split", choices=("train", "test"), help="generate only this split's scenes (the rest later resumes)")
     ap.add_argument("--allow-mixed-configs", action="store_true",
                     help="add scenes made with this config to a folder made with another")
     ap.add_argument("--preview", metavar="PNG", help="also write a contact sheet of the first scene")
@@ -221,8 +222,9 @@ def main(argv: list[str] | None = None) -> int:
         validate(cfg)
         if args.workers < 1:
             raise ConfigError(f"--workers must be a positive count, got {args.workers}")
-        summary = generate(cfg, Path(args.out), args.workers, args.allow_mixed_configs)
-    except (ConfigError, DatasetError) as exc:
+        summary = generate(cfg, Path(args.out), args.workers, args.allow_mixed_configs,
+                           ray_address=args.ray_address, split=args.split)
+    except (ConfigError, DatasetError, ParallelError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"{summary['generated']} scenes generated ({summary['already_complete']} already complete) in "

@@ -193,3 +193,20 @@ def test_a_second_generator_on_the_same_folder_is_refused(tmp_path):
         with pytest.raises(DatasetError, match="another generator is writing"):
             generate(_cfg(2), out, workers=1, quiet=True)
     assert complete_scenes(out) == [0]
+
+
+def _scene_bytes(out: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.glob("scene_*/*")) if p.suffix != ".json"}
+
+
+def test_one_split_first_then_the_rest_and_on_ray_give_the_same_dataset(small_dataset, tmp_path):
+    """The benchmark generates only the test split it scores on; a later full run completes the same dataset,
+    and the same scenes come out of Ray actors as out of this process."""
+    full, _ = small_dataset
+    part = tmp_path / "part"
+    first = generate(_cfg(5), part, workers=1, quiet=True, split="test")
+    want = [i for i in range(5) if split_of(0, i, 0.4) == "test"]
+    assert sorted(complete_scenes(part)) == want and first["generated"] == len(want)
+    rest = generate(_cfg(5), part, workers=1, quiet=True, ray_address="local")
+    assert rest["generated"] == 5 - len(want) and rest["already_complete"] == len(want)
+    assert _scene_bytes(part) == _scene_bytes(full)
