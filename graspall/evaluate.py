@@ -103,8 +103,10 @@ def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int =
 
 # --- evaluation ------------------------------------------------------------------------------------
 def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corruptions: bool = True,
-             fps_runs: int = 50, batch: int = 16) -> tuple[dict, dict]:
-    """Scores for the report, and the raw material of the figures (one group's predictions)."""
+             fps_runs: int = 50, batch: int = 16, bins=LUMINANCE_BINS) -> tuple[dict, dict]:
+    """Scores for the report, and the raw material of the figures (one group's predictions).
+
+    ``bins``: (low, high) luminance ranges for ``miou_by_luminance`` (default: the paper's Table 1 bins)."""
     model, cfg, payload = load_model(checkpoint)
     ds = MiggDataset(data, split)
     if not ds.scenes:
@@ -112,7 +114,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     if ds.categories != payload["categories"]:
         raise CheckpointError(f"{checkpoint} predicts {payload['categories']}, the dataset has {ds.categories}")
     k = ds.num_classes
-    per_bin = {bin_name(*b): np.zeros((k, k), np.int64) for b in LUMINANCE_BINS}
+    per_bin = {bin_name(*b): np.zeros((k, k), np.int64) for b in bins}
     images_in_bin = {name: 0 for name in per_bin}
     total = np.zeros((k, k), np.int64)
     corrupted = {f"{c}/{s}": np.zeros((k, k), np.int64) for c in CORRUPTIONS for s in SEVERITIES} if corruptions else {}
@@ -132,7 +134,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
             c = confusion(pred, group.semantic, k)
             total += c
             n_images += 1
-            for b in LUMINANCE_BINS:
+            for b in bins:
                 if b[0] <= lum < b[1]:
                     per_bin[bin_name(*b)] += c
                     images_in_bin[bin_name(*b)] += 1
