@@ -75,7 +75,9 @@ def test_local_workers_exit_when_their_run_is_killed(tmp_path):
     finally:
         parent.kill()  # SIGKILL: no chance to tidy up, as when a run is killed
         parent.wait()
-    time.sleep(3.0)
+    deadline = time.time() + 20  # the watch polls every second; a loaded machine may take a few
+    while any(_alive(pid) for pid in pids) and time.time() < deadline:
+        time.sleep(0.5)
     alive = [pid for pid in pids if _alive(pid)]
     for pid in alive:
         os.kill(pid, signal.SIGKILL)
