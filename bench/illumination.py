@@ -153,14 +153,17 @@ def run_all_trials(cfg: BenchmarkConfig, out: Path, workers: int, ray_address: s
             progress.update(1)
 
 
-def load_rows(cfg: BenchmarkConfig, out: Path) -> dict[str, list[dict]]:
-    """Every closed-loop method's attempt rows, rounds in order."""
+def load_rows(cfg: BenchmarkConfig, out: Path) -> tuple[dict[str, list[dict]], float]:
+    """Every closed-loop method's attempt rows, rounds in order, and the rounds' summed wall seconds."""
     rows: dict[str, list[dict]] = {}
+    wall = 0.0
     for job in trial_jobs(cfg, out):
         if not finished(job):
             raise DatasetError(f"{job['path']} is missing: the trials did not finish")
-        rows.setdefault(job["method"], []).extend(json.loads(Path(job["path"]).read_text())["rows"])
-    return rows
+        saved = json.loads(Path(job["path"]).read_text())
+        rows.setdefault(job["method"], []).extend(saved["rows"])
+        wall += saved["wall_s"]
+    return rows, wall
 
 
 # --- the summaries ------------------------------------------------------------------------------------
@@ -186,8 +189,9 @@ def segmentation(cfg: BenchmarkConfig, out: Path) -> dict[str, dict]:
             continue  # one checkpoint, one evaluation (graspall-centre shares graspall's)
         path = out / "segmentation" / f"{m.name}.json"
         fp = file_digest(m.checkpoint)
-        if path.is_file() and json.loads(path.read_text()).get("fingerprint") == fp:
-            results[m.checkpoint] = json.loads(path.read_text())
+        cached = json.loads(path.read_text()) if path.is_file() else {}
+        if cached.get("fingerprint") == fp:
+            results[m.checkpoint] = cached
             continue
         print(f"segmentation: {m.name} on {cfg.data} ({cfg.split})", flush=True)
         r, _ = evaluate(m.checkpoint, cfg.data, cfg.split, corruptions=False, fps_runs=cfg.speed_runs, bins=bins)
@@ -446,7 +450,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError(f"--workers must be a positive count, got {args.workers}")
         cfg = load_benchmark(args.config)
         run_all_trials(cfg, out, args.workers, args.ray_address)
-        rows = load_rows(cfg, out)
+        rows, trial_wall = load_rows(cfg, out)
         seg = segmentation(cfg, out)
         summary = summarise_all(cfg, rows, seg)
         summary["figure_luminance"] = scene_figure(cfg, img / "benchmark_scene.png")
@@ -455,7 +459,6 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     plot_lines(summary, img / "benchmark_success.png", "success")
     plot_lines(summary, img / "benchmark_miou.png", "miou")
-    trial_wall = sum(json.loads(Path(j["path"]).read_text())["wall_s"] for j in trial_jobs(cfg, out))
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
     command = f"python -m bench.illumination --config {args.config}"
     md = markdown(summary, command, machine, trial_wall)
