@@ -16,10 +16,12 @@ from pathlib import Path
 from typing import Callable
 
 from graspall import DEFAULT_CHECKPOINT
-from graspall.config import ConfigError, to_dict
+from graspall.config import ConfigError, project_path, to_dict
 from graspall.hal import RobotError
 from graspall.loop import NOTHING_SEEN, Attempt, GraspLoop
-from graspall.trials import attempt_row, bin_label, bin_of, print_table, record_attempt, summarise, write_outputs
+from graspall.protocol import bin_label, bin_of, protocol_from_dict
+from graspall.dataset import check_writable
+from graspall.trials import attempt_row, print_table, record_attempt, summarise, write_outputs
 from real.client import BridgeClient, BridgeRobot, DryRunRobot
 from real.config import BridgeConfig, load_bridge_config
 from real.keys import KeyFileError
@@ -59,16 +61,15 @@ def run_schedule(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path 
     """The sim twin's trial schedule, scene by scene, each attempt judged by the twin; rows grow as it goes."""
     actor = DryRunRobot(robot) if dry_run else robot
     while not (scene := robot.next_scene())["done"]:
-        layout.update(bins=scene["bins"], rounds=scene["rounds"])
-        protocol = scene["loop"]  # the twin's trial protocol decides strategy, k and approach, as in run_sim.py
-        loop = GraspLoop(actor, segmenter, scene["categories"], protocol["strategy"], protocol["k"], scene["budget"],
-                         protocol["approach_height_m"])
+        # The twin's trial protocol decides bins, rounds and the loop's settings, as in run_sim.py.
+        layout["protocol"] = protocol_from_dict(scene["protocol"], "the sim twin's protocol")
+        loop = GraspLoop(actor, segmenter, scene["categories"], layout["protocol"], scene["budget"])
 
         def on_attempt(a: Attempt) -> None:
             o = robot.outcome(a.luminance, a.holding, a.placed, a.basket, a.pixel)
             if not o["counted"]:
                 return  # the twin's scene is cleared: nothing was left to miss
-            _keep(rows, attempt_row(o["round"], len(rows), o["scene"], o["scene_type"], o["bin"], a, o), a, record)
+            _keep(rows, attempt_row(o["round"], o["attempt"], o["scene"], o["scene_type"], o["bin"], a, o), a, record)
 
         loop.run(on_attempt)
 
@@ -76,9 +77,9 @@ def run_schedule(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path 
 def run_cell(robot: BridgeRobot, segmenter, cfg: BridgeConfig, record: Path | None, dry_run: bool,
              rows: list[dict], layout: dict, prompt: Callable[[str], str] = input) -> None:
     """A real cell: ``loop.attempts`` attempts on whatever lies in the workspace, judged by the operator."""
-    bins = layout["bins"]
-    loop = GraspLoop(DryRunRobot(robot) if dry_run else robot, segmenter, robot.baskets, cfg.loop.strategy,
-                     cfg.loop.k, cfg.loop.attempts, cfg.loop.approach_height_m)
+    bins = layout["protocol"].bins
+    loop = GraspLoop(DryRunRobot(robot) if dry_run else robot, segmenter, robot.baskets, layout["protocol"],
+                     cfg.cell.attempts)
 
     def on_attempt(a: Attempt) -> None:
         if a.reason == NOTHING_SEEN and not dry_run and not garment_left(prompt):
@@ -101,7 +102,7 @@ def main(argv: list[str] | None = None, prompt: Callable[[str], str] = input) ->
     ap.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT, help=f"perception model (default {DEFAULT_CHECKPOINT})")
     ap.add_argument("--dry-run", action="store_true", help="observe and predict, never move the arm")
     ap.add_argument("--record", metavar="DIR", help="save every attempt's frame, depth, mask, grasp pixel and outcome")
-    ap.add_argument("--attempts", type=int, help="attempts on a real cell (default: loop.attempts)")
+    ap.add_argument("--attempts", type=int, help="attempts on a real cell (default: cell.attempts)")
     ap.add_argument("--out", default="runs/real_trials", help="where summary.json, attempts.csv and the plot go")
     args = ap.parse_args(argv)
     try:
@@ -109,7 +110,8 @@ def main(argv: list[str] | None = None, prompt: Callable[[str], str] = input) ->
         if args.attempts is not None:
             if args.attempts < 1:
                 raise ConfigError(f"--attempts: must be a positive count, got {args.attempts}")
-            cfg.loop.attempts = args.attempts
+            cfg.cell.attempts = args.attempts
+        args.checkpoint = str(project_path(args.checkpoint))
         if not Path(args.checkpoint).is_file():
             raise ConfigError(f"--checkpoint: {args.checkpoint} does not exist (train one with python -m graspall.train)")
         client = BridgeClient(args.endpoint or cfg.server.bind, args.keys, args.insecure, cfg.client)
@@ -117,21 +119,31 @@ def main(argv: list[str] | None = None, prompt: Callable[[str], str] = input) ->
         print(f"error: {exc}", file=sys.stderr)
         return 2
     record = Path(args.record) if args.record else None
-    if record is not None:
-        record.mkdir(parents=True, exist_ok=True)
+    try:
+        for option, folder in [("--out", Path(args.out))] + ([("--record", record)] if record else []):
+            try:
+                check_writable(folder)  # before the first attempt: its results must have somewhere to go
+            except OSError as exc:
+                raise OSError(f"{option}: {exc}") from None
+    except OSError as exc:
+        client.close()
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     rows: list[dict] = []
-    layout = {"bins": cfg.loop.bins, "rounds": 1}
+    layout = {"protocol": cfg.protocol}  # a real cell: one round; the sim twin replaces it with its own
     failure = None
+    serves_scenes = False  # the sim twin serves its trial schedule; a real cell has none
     t0 = time.time()
     try:
         robot = BridgeRobot(client)
+        serves_scenes = "scene" in robot.capabilities
         from graspall.model import CheckpointError
         from graspall.segmenter import ModelSegmenter
         try:
             segmenter = ModelSegmenter(args.checkpoint, class_names=robot.baskets)
         except CheckpointError as exc:
             raise ConfigError(f"--checkpoint: {exc}") from exc
-        run = run_schedule if "scene" in robot.capabilities else run_cell
+        run = run_schedule if serves_scenes else run_cell
         extra = {"prompt": prompt} if run is run_cell else {}
         run(robot, segmenter, cfg, record, args.dry_run, rows, layout, **extra)
     except (ConfigError, RobotError) as exc:
@@ -142,10 +154,11 @@ def main(argv: list[str] | None = None, prompt: Callable[[str], str] = input) ->
     if failure is not None and not rows:
         return 2
     # An interrupted run still writes what it did, marked as such: no attempt is lost.
-    summary = summarise(rows, layout["bins"], layout["rounds"])
+    pr = layout["protocol"]
+    summary = summarise(rows, pr.bins, pr.rounds if serves_scenes else 1)
     meta = {"perception": args.checkpoint, "endpoint": client.endpoint, "dry_run": args.dry_run,
             "interrupted": failure, "wall_s": round(time.time() - t0, 1), "config": to_dict(cfg)}
-    write_outputs(Path(args.out), rows, summary, layout["bins"], f"{args.checkpoint} over the bridge", meta)
+    write_outputs(Path(args.out), rows, summary, pr.bins, f"{args.checkpoint} over the bridge", meta)
     print_table(summary)
     print(f"\nwrote {args.out}/summary.json, attempts.csv, success_vs_luminance.png in {meta['wall_s']} s")
     return 2 if failure else 0

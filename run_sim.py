@@ -9,16 +9,18 @@ plot under ``--out``.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 
 from graspall import DEFAULT_CHECKPOINT
-from graspall.config import ConfigError, load_config, to_dict
+from graspall.config import ConfigError, load_config, project_path, to_dict
 from graspall.grasp import STRATEGIES
+from graspall.dataset import check_writable
 from graspall.trials import print_table, summarise, write_outputs
 from sim.config import TrialConfig, validate_trials
-from sim.run import make_perception, run_trials
+from sim.run import make_perception, run_parts, run_trials
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,31 +36,47 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gui", action="store_true", help="show the PyBullet GUI (needs a display)")
     ap.add_argument("--record", metavar="DIR", help="save every attempt's frame, depth, mask, grasp pixel and outcome")
     ap.add_argument("--out", default="runs/sim_trials", help="where summary.json, attempts.csv and the plot go")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="(round, bin) parts run in parallel processes (default: the cores, %(default)s); the "
+                         "same attempts for any count")
     args = ap.parse_args(argv)
     try:
         cfg = load_config(TrialConfig, args.config)
-        for key in ("strategy", "trials", "rounds", "seed"):
+        for key in ("strategy", "trials", "rounds"):
             if getattr(args, key) is not None:
-                setattr(cfg, key, getattr(args, key))
+                setattr(cfg.protocol, key, getattr(args, key))
+        if args.seed is not None:
+            cfg.seed = args.seed
         validate_trials(cfg)
         from sim.trials import preflight
         preflight(cfg)
-        perception = make_perception(args.perception, list(cfg.world.scene.categories))
+        if args.workers < 1:
+            raise ConfigError(f"--workers: must be a positive count, got {args.workers}")
+        make_perception(args.perception, list(cfg.world.scene.categories))  # a bad checkpoint fails here, not in a worker
+        args.perception = "oracle" if args.perception == "oracle" else str(project_path(args.perception))
         record = Path(args.record) if args.record else None
-        if record is not None:
-            record.mkdir(parents=True, exist_ok=True)
+        for option, folder in [("--out", Path(args.out))] + ([("--record", record)] if record else []):
+            try:
+                check_writable(folder)  # before any trial: a run's results must have somewhere to go
+            except OSError as exc:
+                raise OSError(f"{option}: {exc}") from None
     except (ConfigError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     t0 = time.time()
     try:
-        rows = run_trials(cfg, record, args.gui, perception=perception)
+        if args.gui:  # one window, one process
+            rows = run_trials(cfg, record, True, perception=make_perception(args.perception,
+                                                                              list(cfg.world.scene.categories)))
+        else:
+            rows = run_parts(cfg, args.perception, args.workers, record)
     except RuntimeError as exc:  # e.g. --gui without a display
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    summary = summarise(rows, cfg.bins, cfg.rounds)
-    meta = {"perception": args.perception, "wall_s": round(time.time() - t0, 1)}
-    write_outputs(Path(args.out), rows, summary, cfg.bins, f"{args.perception}, {cfg.strategy}",
+    pr = cfg.protocol
+    summary = summarise(rows, pr.bins, pr.rounds)
+    meta = {"perception": args.perception, "wall_s": round(time.time() - t0, 1), "workers": args.workers}
+    write_outputs(Path(args.out), rows, summary, pr.bins, f"{args.perception}, {pr.strategy}",
                   {**meta, "config": to_dict(cfg)})
     print_table(summary)
     print(f"\nwrote {args.out}/summary.json, attempts.csv, success_vs_luminance.png in {meta['wall_s']} s")

@@ -1,6 +1,6 @@
 """Configuration of the three-stage adaptation (configs/adapt.yaml), with validation.
 
-Defaults are the reference settings (../shared/reference/adaptation.md): FDA band L = 0.01,
+Defaults are the reference settings (docs/adaptation.md): FDA band L = 0.01,
 entropy ita = 2 at weight 0.005, pseudo-label thresholds at the 66th percentile capped at 0.9.
 Step counts and learning rates are this project's (small CPU networks, fine-tuned from a
 trained checkpoint, not DeepLab-v2 from ImageNet).

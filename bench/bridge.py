@@ -39,7 +39,7 @@ class FixedFrameDriver(Driver):
     def observe(self) -> Observation:
         return self.obs
 
-    def pick(self, point_base, approach_height_m=0.12) -> PickResult:
+    def pick(self, point_base, approach_height_m) -> PickResult:
         return PickResult(False, "no arm")
 
     def place(self, basket: str) -> PlaceResult:

@@ -26,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="bench/results/grasp_speed.json")
     args = ap.parse_args(argv)
     cfg = load_config(TrialConfig, args.config)
-    cfg.trials, cfg.rounds, cfg.seed = args.trials, 1, args.seed
+    cfg.protocol.trials, cfg.protocol.rounds, cfg.seed = args.trials, 1, args.seed
     validate_trials(cfg)
     t0 = time.perf_counter()
     rows = run_trials(cfg)

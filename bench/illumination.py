@@ -25,17 +25,18 @@ import os
 import platform
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from graspall.config import ConfigError, load_config, require, to_dict
+from graspall.config import ConfigError, load_config, project_path, require, to_dict
 from graspall.dataset import DatasetError, atomic_write_bytes, atomic_write_json
 from graspall.grasp import STRATEGIES
 from graspall.parallel import ParallelError, run_jobs
-from graspall.trials import bin_label, summarise
+from graspall.protocol import bin_label
+from graspall.trials import summarise
 
 README_START, README_END = "<!-- benchmark:start -->", "<!-- benchmark:end -->"
 
@@ -70,6 +71,7 @@ def load_benchmark(path: str) -> BenchmarkConfig:
     require(len(set(names)) == len(names) and all(names), "methods", f"every method needs a unique name, got {names}")
     for i, m in enumerate(cfg.methods):
         require(m.strategy in STRATEGIES, f"methods[{i}].strategy", f"'{m.strategy}' is not one of {list(STRATEGIES)}")
+        m.checkpoint = str(project_path(m.checkpoint))
         require(Path(m.checkpoint).is_file(), f"methods[{i}].checkpoint",
                 f"{m.checkpoint} does not exist (train it: README, 'The model')")
     require(cfg.trials > 0 and cfg.rounds > 0, "trials/rounds", "must be positive counts")
@@ -84,7 +86,8 @@ def load_benchmark(path: str) -> BenchmarkConfig:
 def trial_config(cfg: BenchmarkConfig, method: Method):
     from sim.config import TrialConfig, validate_trials
     t = load_config(TrialConfig, cfg.trials_config)
-    t.seed, t.trials, t.rounds, t.strategy = cfg.seed, cfg.trials, cfg.rounds, method.strategy
+    t.seed = cfg.seed
+    t.protocol.trials, t.protocol.rounds, t.protocol.strategy = cfg.trials, cfg.rounds, method.strategy
     return validate_trials(t)
 
 
@@ -182,7 +185,7 @@ def segmentation(cfg: BenchmarkConfig, out: Path) -> dict[str, dict]:
     from graspall.evaluate import evaluate
     torch.set_num_threads(cfg.threads)
     ensure_test_split(cfg)
-    bins = [tuple(b) for b in trial_config(cfg, cfg.methods[0]).bins]
+    bins = [tuple(b) for b in trial_config(cfg, cfg.methods[0]).protocol.bins]
     results = {}
     for m in cfg.methods:
         if m.checkpoint in [x.checkpoint for x in cfg.methods[:cfg.methods.index(m)]]:
@@ -224,7 +227,7 @@ def summarise_all(cfg: BenchmarkConfig, rows: dict[str, list[dict]], seg: dict[s
     for m in cfg.methods:
         entry = {"checkpoint": m.checkpoint, "strategy": m.strategy}
         if m.name in rows:
-            s = summarise(rows[m.name], tcfg.bins, cfg.rounds)
+            s = summarise(rows[m.name], tcfg.protocol.bins, cfg.rounds)
             entry["trials"] = {"attempts": s["attempts"], "success_rate": s["success_rate"], "per_bin": s["per_bin"],
                                "per_category": per_category(rows[m.name], categories),
                                "failure_reasons": s["failure_reasons"],
@@ -236,9 +239,10 @@ def summarise_all(cfg: BenchmarkConfig, rows: dict[str, list[dict]], seg: dict[s
         entry["cost"] = {"parameters": r["parameters"], "gflops": round(r["flops"] / 1e9, 3),
                          "cpu_ms": r["cpu"]["median_ms"], "fps": r["cpu"]["fps"], "threads": r["cpu"]["threads"]}
         methods[m.name] = entry
-    return {"bins": [bin_label(tcfg.bins, i) for i in range(len(tcfg.bins))], "categories": categories,
+    bins = tcfg.protocol.bins
+    return {"bins": [bin_label(bins, i) for i in range(len(bins))], "categories": categories,
             "seed": cfg.seed, "trials_per_bin": cfg.trials, "rounds": cfg.rounds, "methods": methods,
-            "findings": findings(methods, [bin_label(tcfg.bins, i) for i in range(len(tcfg.bins))])}
+            "findings": findings(methods, [bin_label(bins, i) for i in range(len(bins))])}
 
 
 def findings(methods: dict, bins: list[str]) -> list[str]:
@@ -397,7 +401,7 @@ def scene_figure(cfg: BenchmarkConfig, path: Path) -> list[float]:
             shown.append(float(obs.rgb.mean()))
             panels = [("input", obs.rgb, None), ("ground truth", colour(truth), None)]
             for m in cfg.methods:
-                loop = GraspLoop(robot, segmenters[m.name], categories, m.strategy, tcfg.k)
+                loop = GraspLoop(robot, segmenters[m.name], categories, replace(tcfg.protocol, strategy=m.strategy))
                 mask, g = loop.plan(obs)
                 panels.append((m.name, (0.55 * colour(mask) + 0.45 * obs.rgb).astype(np.uint8), g))
             rows.append(panels)

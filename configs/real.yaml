@@ -6,11 +6,12 @@ server:
   insecure: false                # plain TCP only when asked for
   heartbeat_timeout_s: 1.0       # watchdog: stop the arm when its client is silent this long in motion
   log: runs/real_server.log
-safety:                          # base frame, metres; enforced by the server whatever a client sends
-  workspace_min_m: [0.10, -0.60, -0.45]
-  workspace_max_m: [0.70, 0.60, 0.50]
+safety:                          # cell frame (docs/cell.md), metres; enforced by the server whatever a client sends
+  workspace_min_m: [0.10, -1.40, -0.45]
+  workspace_max_m: [0.70, 1.40, 0.50]
+  rail_travel_m: [-1.3, 1.3]     # carriage range the rail may use (the sim twin's and a real rail's)
   approach_height_m: [0.02, 0.30]
-  max_step_m: 1.25               # farthest one command may move the TCP
+  max_step_m: 3.0                # farthest one command may move the TCP (the rail included)
   joint_limits_deg: [178, 130, 135, 178, 128, 360]
   max_speed_percent: 50
 driver:
@@ -34,7 +35,13 @@ driver:
     lift_height_m: 0.25
     grasp_depth_m: 0.01
     tool_frame: ""               # controller tool frame of the gripper, selected at connect
-    baskets: {}                  # name: [x, y, z] release point (base frame), one per category
+    baskets: {}                  # name: [x, y, z] middle of that tub's floor (cell frame), one per category
+    carry_height_m: 0.6          # TCP over the tub floor while carrying over it
+    release_above_floor_m: 0.1   # TCP over the tub floor when the gripper opens (the garment rests there)
+    rail:                        # the linear track under the pedestal (docs/cell.md); travel [0, 0] = fixed base
+      travel_m: [0.0, 0.0]
+      units_per_m: 0.0           # the controller's extension-axis units per metre (required with a rail)
+      speed_percent: 20
   camera:
     driver: realsense
     width: 640
@@ -47,9 +54,12 @@ client:
   motion_timeout_s: 180.0
   heartbeat_s: 0.2
   server_lost_s: 2.0
-loop:                            # a real cell's loop (the sim twin sends its own trial protocol's)
+protocol:                        # a real cell's trial protocol (graspall/protocol.py); the sim twin sends its own
+  bins: [[0, 40], [40, 80], [80, 120]]
   strategy: depth-optimal
   k: 50
   approach_height_m: 0.12
-  attempts: 10
-  bins: [[0, 40], [40, 80], [80, 120]]
+  retry_exclusion_m: 0.05
+  clearance_m: 0.04
+cell:
+  attempts: 10                   # attempts on a real cell per run (run_real.py --attempts)

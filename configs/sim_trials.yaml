@@ -1,13 +1,47 @@
 # Closed-loop grasp trials (run_sim.py): the paper's protocol, 15 attempts per luminance bin,
-# 3 rounds, each category into its own basket. Scenes hold 1-2 garments dropped on a patch
-# of the seat or mattress the RM65-B can reach top-down.
-trials: 15
-rounds: 3
-bins: [[0, 40], [40, 80], [80, 120]]
-attempts_per_scene: 2
-strategy: depth-optimal
-k: 50
+# 3 rounds, each category into its own tub. Scenes hold 1-2 garments laid in the cell's pick
+# area; the cell (rail, tubs, pick area) is described in docs/cell.md, its numbers below.
+protocol:                # graspall/protocol.py: the same object run_real.py and the sim twin use
+  bins: [[0, 40], [40, 80], [80, 120]]   # luminance (mean grey level)
+  trials: 15             # attempts per bin and round
+  rounds: 3
+  attempts_per_scene: 2
+  strategy: depth-optimal
+  k: 50                  # candidate pixels of the depth-optimal search
+  approach_height_m: 0.12
+  retry_exclusion_m: 0.05
+  clearance_m: 0.04      # depth-optimal candidates this far from other garments (0 = the paper's search)
 seed: 10000
+settle_after_place_s: 0.6
+rail:
+  travel_m: [-1.3, 1.3]  # carriage range along the furniture edge (cell y)
+  speed_mps: 1.2
+  centre_along_edge_m: {sofa: 0.0, bed: 0.6}   # the bed's row keeps clear of its headboard wall
+arm:
+  standoff_m: 0.05            # rail line in front of the furniture edge
+  speed_scale: 0.8            # of the controller's joint speed limits (faster whips held cloth apart)
+  lower_speed_scale: 0.5      # while lowering a garment into its tub
+  swing_settle_s: 0.4         # still over the tub before lowering
+  base_above_surface_m: 0.1   # pedestal: arm base above the seat or mattress
+  lift_height_m: 0.15
+  carry_height_m: 0.6         # TCP above the base while carrying (gripper level)
+  carry_radius_m: 0.25
+pick_area:                    # cell frame, from the middle of the furniture edge
+  reach_m: [0.2, 0.43]        # served: in front of the rail
+  across_m: [-0.6, 0.6]       # served: along the edge
+  height_m: [-0.04, 0.25]     # served: above the surface
+  drop_reach_m: [0.27, 0.36]  # garments are laid with their centres here
+  drop_across_m: [-0.4, 0.4]
+baskets:
+  width_m: 0.28               # along the row, for a category widths_m does not name
+  widths_m: {top: 0.42, trousers: 0.42, skirt: 0.42, scarf: 0.36, tie: 0.28, brief: 0.22, sock: 0.2, glove: 0.2, hat: 0.22}
+  depth_m: 0.4
+  height_m: 0.32
+  gap_m: 0.02
+  row_offset_m: 0.36          # tub centres behind the rail
+  floor_below_base_m: 0.45
+  release_above_floor_m: 0.1
+  lay_m: 0.2
 world:
   scene:
     garments_min: 1

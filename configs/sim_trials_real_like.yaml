@@ -3,12 +3,13 @@
 # to show grasp success before and after adaptation:
 #   python run_sim.py --config configs/sim_trials_real_like.yaml --perception checkpoints/graspall.pt
 #   python run_sim.py --config configs/sim_trials_real_like.yaml --perception runs/adapt/model.pt
-trials: 15
-rounds: 3
-bins: [[0, 40], [40, 80], [80, 120]]
-attempts_per_scene: 2
-strategy: depth-optimal
-k: 50
+protocol:
+  bins: [[0, 40], [40, 80], [80, 120]]
+  trials: 15
+  rounds: 3
+  attempts_per_scene: 2
+  strategy: depth-optimal
+  k: 50
 seed: 10000
 world:
   scene:

@@ -97,11 +97,23 @@ def to_dict(config: Any) -> dict[str, Any]:
     return plain(dataclasses.asdict(config))
 
 
+PROJECT_ROOT = Path(__file__).resolve().parents[1]  # holds configs/ and checkpoints/
+
+
+def project_path(path: str | Path) -> Path:
+    """``path`` as given when it exists from the working folder, else from the project root when it exists
+    there (so the repo-relative defaults, configs/... and checkpoints/..., work from any folder)."""
+    path = Path(path).expanduser()
+    if path.exists() or path.is_absolute() or not (PROJECT_ROOT / path).exists():
+        return path
+    return PROJECT_ROOT / path
+
+
 def load_config(cls: type[T], path: str | Path | None) -> T:
-    """Read a YAML file into ``cls``; ``None`` gives the defaults."""
+    """Read a YAML file into ``cls``; ``None`` gives the defaults. Relative paths resolve by ``project_path``."""
     if path is None:
         return cls()
-    path = Path(path)
+    path = project_path(path)
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
     try:

@@ -59,6 +59,18 @@ def split_of(seed: int, index: int, test_fraction: float) -> str:
     return "test" if u < test_fraction else "train"
 
 
+def check_writable(folder: Path) -> None:
+    """Make ``folder`` and prove a file can be written there, before any work; ``OSError`` naming it otherwise."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise OSError(f"cannot write into {folder}: {exc.strerror or exc}") from None
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file and a rename: readers never see half a file."""
     tmp = path.with_name(f".{path.name}.tmp-{uuid.uuid4().hex[:8]}")

@@ -6,7 +6,7 @@ Reports mIoU per luminance bin (the paper's Table 1 bins 0-30 ... 90-120, plus >
 category and overall; parameters, FLOPs and CPU frames per second on a 256 x 256 frame;
 mIoU under exposure, motion-blur and noise corruption (mild and severe). Writes
 ``eval.json`` and ``eval.md`` beside figures of the learnt luminance curves and of predicted
-masks across illuminations, in ``--out`` (default: ``<checkpoint dir>/eval_<split>``).
+masks across illuminations, in ``--out`` (default: ``runs/eval/<checkpoint name>_<split>``).
 
 mIoU is the mean IoU over the classes, background included, that occur (in the label or the
 prediction) among the images being scored; a class absent from both is not counted.
@@ -263,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--data", required=True, help="dataset folder written by python -m sim.generate")
     p.add_argument("--split", default="test", choices=["test", "train", "all"])
-    p.add_argument("--out", help="output folder (default <checkpoint dir>/eval_<split>)")
+    p.add_argument("--out", help="output folder (default runs/eval/<checkpoint name>_<split>)")
     p.add_argument("--no-corruptions", action="store_true", help="skip the corruption robustness runs")
     p.add_argument("--fps-runs", type=int, default=50, help="timed frames for the CPU speed figure")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads (the speed figure depends on it)")
@@ -274,7 +274,8 @@ def main(argv: list[str] | None = None) -> int:
     except (CheckpointError, DatasetError, ConfigError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    out = Path(args.out or Path(args.checkpoint).parent / f"eval_{args.split}")
+    # Under runs/, never beside the checkpoint: checkpoints/ is committed and holds only models.
+    out = Path(args.out or Path("runs") / "eval" / f"{Path(args.checkpoint).stem}_{args.split}")
     out.mkdir(parents=True, exist_ok=True)
     if plot_curves(extra["model"], out / "curves.png"):
         result["figures"] = [str(out / "curves.png")]

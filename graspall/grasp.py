@@ -44,8 +44,26 @@ def _rect_centre(region: np.ndarray) -> tuple[float, float]:
     return float(cu), float(cv)
 
 
-def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50) -> GraspPixel:
-    """The paper's depth-optimal grasp pixel; ``k`` is the number of nearest-to-camera candidates."""
+def clear_of_other_garments(mask: np.ndarray, region: np.ndarray, class_id: int, clearance_px: float) -> np.ndarray:
+    """The pixels of ``region`` at least ``clearance_px`` from any pixel of another garment class, or the whole
+    region when none is (a jaw closing there would sweep in only the chosen garment)."""
+    if clearance_px <= 0:
+        return region
+    others = (mask > 0) & (mask != 255) & (mask != class_id)
+    if not others.any():
+        return region
+    dist = cv2.distanceTransform((~others).astype(np.uint8), cv2.DIST_L2, 5)
+    cleared = region & (dist >= clearance_px)
+    return cleared if cleared.any() else region
+
+
+def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0) -> GraspPixel:
+    """The paper's depth-optimal grasp pixel; ``k`` is the number of nearest-to-camera candidates.
+
+    ``clearance_px`` (ours; 0 = the paper's search) keeps the candidates that far from other
+    garments, where there are such pixels: the jaw's footprint around the point then holds
+    only the chosen garment, so the pinch cannot take a neighbour lying higher beside it.
+    """
     if k < 1:
         raise ValueError(f"k must be a positive count of candidate pixels, got {k}")
     if mask.shape != depth.shape:
@@ -53,7 +71,7 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50) -> GraspPixe
     valid = depth > 0
     c, region = _largest_class(mask, valid)
     centre = _rect_centre(region)
-    v, u = np.nonzero(region)
+    v, u = np.nonzero(clear_of_other_garments(mask, region, c, clearance_px))
     d = depth[v, u]
     top = np.argsort(d, kind="stable")[:k]  # p_1..p_k: smallest depth
     dist = np.hypot(u[top] - centre[0], v[top] - centre[1])
@@ -71,9 +89,9 @@ def geometric_centre(mask: np.ndarray, depth: np.ndarray) -> GraspPixel:
     return GraspPixel(u, v, c, int(region.sum()), centre)
 
 
-def choose(strategy: str, mask: np.ndarray, depth: np.ndarray, k: int = 50) -> GraspPixel:
+def choose(strategy: str, mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0) -> GraspPixel:
     if strategy == "depth-optimal":
-        return depth_optimal(mask, depth, k)
+        return depth_optimal(mask, depth, k, clearance_px)
     if strategy == "centre":
         return geometric_centre(mask, depth)
     raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")

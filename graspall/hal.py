@@ -85,7 +85,7 @@ class Robot(abc.ABC):
         """One synchronised RGB-D frame with the camera's calibration."""
 
     @abc.abstractmethod
-    def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
+    def pick(self, point_base: np.ndarray, approach_height_m: float) -> PickResult:
         """Approach ``point_base`` (3,) from above by ``approach_height_m``, descend, close, lift."""
 
     @abc.abstractmethod

@@ -12,9 +12,10 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from graspall.grasp import STRATEGIES, GraspPixel, NoGraspError, choose, deproject
+from graspall.grasp import GraspPixel, NoGraspError, choose, deproject
 from graspall.hal import Observation, Robot
 from graspall.imaging import luminance
+from graspall.protocol import TrialProtocol, validate_protocol
 
 
 NOTHING_SEEN = "the segmentation shows no garment to grasp"
@@ -62,19 +63,23 @@ def workspace_mask(depth: np.ndarray, points: np.ndarray, workspace: tuple[np.nd
 
 
 class GraspLoop:
-    def __init__(self, robot: Robot, segmenter: Segmenter, class_names: list[str], strategy: str = "depth-optimal",
-                 k: int = 50, max_attempts: int = 3, approach_height_m: float = 0.12, retry_exclusion_m: float = 0.05):
-        if strategy not in STRATEGIES:
-            raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")
+    """Observe, segment, choose, pick, place, repeat: the one loop the simulator and the real cell run.
+
+    Its settings are the trial protocol's (``graspall.protocol.TrialProtocol``); ``max_attempts``
+    is the scene's budget (default: the protocol's attempts per scene).
+    """
+
+    def __init__(self, robot: Robot, segmenter: Segmenter, class_names: list[str],
+                 protocol: TrialProtocol | None = None, max_attempts: int | None = None):
+        self.protocol = validate_protocol(protocol or TrialProtocol())
         missing = [c for c in class_names if c not in robot.baskets]
         if missing:
             raise ValueError(f"no basket for classes {missing}; the robot has {robot.baskets}")
         self.robot, self.segmenter, self.class_names = robot, segmenter, list(class_names)
-        self.strategy, self.k, self.max_attempts = strategy, k, max_attempts
-        self.approach_height_m = approach_height_m
+        self.max_attempts = self.protocol.attempts_per_scene if max_attempts is None else max_attempts
         # A pick that came up empty or could not be reached leaves the scene as it was; asking
-        # for the same point again would fail the same way, so its surroundings are skipped.
-        self.retry_exclusion_m = retry_exclusion_m
+        # for the same point again would fail the same way, so its surroundings are skipped
+        # (protocol.retry_exclusion_m).
         self._failed_points: list[np.ndarray] = []
 
     def plan(self, obs: Observation) -> tuple[np.ndarray, GraspPixel | None]:
@@ -84,11 +89,16 @@ class GraspLoop:
             raise ValueError(f"segmenter returned a {mask.shape} mask for a {obs.depth.shape} frame")
         points = base_points(obs)
         keep = workspace_mask(obs.depth, points, self.robot.workspace)
+        pr = self.protocol
         for p in self._failed_points:
-            keep &= np.linalg.norm(points - p, axis=-1) > self.retry_exclusion_m
+            keep &= np.linalg.norm(points - p, axis=-1) > pr.retry_exclusion_m
         mask = np.where(keep, mask, 0).astype(np.uint8)
+        garment = (mask > 0) & (mask != 255) & (obs.depth > 0)
+        # Metres to pixels at the garments' distance from the camera.
+        clearance_px = (pr.clearance_m * obs.intrinsics[0, 0] / float(np.median(obs.depth[garment]))
+                        if garment.any() and pr.clearance_m > 0 else 0.0)
         try:
-            return mask, choose(self.strategy, mask, obs.depth, self.k)
+            return mask, choose(pr.strategy, mask, obs.depth, pr.k, clearance_px)
         except NoGraspError:
             return mask, None
 
@@ -114,7 +124,7 @@ class GraspLoop:
             return a
         a.point_base = deproject(g.u, g.v, depth, obs.intrinsics, obs.T_base_cam).tolist()
         t3 = time.perf_counter()
-        pick = self.robot.pick(np.array(a.point_base), self.approach_height_m)
+        pick = self.robot.pick(np.array(a.point_base), self.protocol.approach_height_m)
         a.holding = pick.holding
         if not pick.holding:
             self._failed_points.append(np.array(a.point_base))

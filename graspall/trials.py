@@ -16,23 +16,14 @@ import numpy as np
 from graspall.dataset import atomic_write_bytes, atomic_write_json
 from graspall.imaging import depth_to_mm
 from graspall.loop import Attempt
-
-
-def bin_of(lum: float, bins: list[list[float]]) -> int | None:
-    for i, (lo, hi) in enumerate(bins):
-        if lo <= lum < hi:
-            return i
-    return None
-
-
-def bin_label(bins: list[list[float]], index: int) -> str:
-    return f"{bins[index][0]:g}-{bins[index][1]:g}"
+from graspall.protocol import bin_label
 
 
 def attempt_row(rnd: int, index: int, scene: int, scene_type: str, bin_name: str, a: Attempt, outcome: dict) -> dict:
     """One attempt as a row; ``outcome`` holds success, reason, lifted (category or None), inside_fraction,
-    and where the world knows it, target (the true category under the chosen pixel)."""
-    return {"round": rnd, "attempt": index, "scene": scene, "scene_type": scene_type,
+    and where the world knows it, target (the true category under the chosen pixel) and part (the bin the
+    scene was lit for: rows are numbered within their (round, part))."""
+    return {"round": rnd, "part": outcome.get("part"), "attempt": index, "scene": scene, "scene_type": scene_type,
             "luminance": round(a.luminance, 2), "bin": bin_name, "predicted": a.basket,
             "lifted": outcome["lifted"], "target": outcome.get("target"), "success": bool(outcome["success"]),
             "reason": a.reason if not a.holding else (outcome["reason"] or a.reason),
@@ -43,7 +34,8 @@ def attempt_row(rnd: int, index: int, scene: int, scene_type: str, bin_name: str
 
 def record_attempt(dirpath: Path, row: dict, attempt: Attempt) -> None:
     """Save what the loop saw and did in one attempt: frame, depth, mask, chosen pixel, outcome."""
-    name = f"r{row['round']}_a{row['attempt']:04d}"
+    part = f"_{row['part']}" if row.get("part") else ""  # parts of one round number their attempts apart
+    name = f"r{row['round']}{part}_a{row['attempt']:04d}"
     obs = attempt.observation
     img = obs.rgb.copy()
     if attempt.pixel:
@@ -88,7 +80,7 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, bins: list[list[fl
     """summary.json (``meta`` + summary), attempts.csv and the success-against-luminance plot."""
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "summary.json", {**meta, **summary})
-    fields = ["round", "attempt", "scene", "scene_type", "luminance", "bin", "predicted", "lifted", "success",
+    fields = ["round", "part", "attempt", "scene", "scene_type", "luminance", "bin", "predicted", "lifted", "success",
               "inside_fraction", "reason"]
     lines = [",".join(fields)] + [",".join(_csv(x[f]) for f in fields) for x in rows]
     atomic_write_bytes(out / "attempts.csv", ("\n".join(lines) + "\n").encode())
@@ -115,10 +107,15 @@ def _csv(v) -> str:
 
 
 def print_table(summary: dict) -> None:
-    print(f"\n{'luminance':>10} | {'attempts':>8} | {'success (mean +- std over rounds)':>34}")
+    print(f"\n{'luminance':>10} | {'successes/attempts':>18} | {'success (mean +- std over rounds)':>34}")
     for b, r in summary["per_bin"].items():
         m, s = r["success_rate_mean"], r["success_rate_std"]
-        print(f"{b:>10} | {r['attempts']:>8} | {'-' if m is None else f'{100 * m:5.1f}% +- {100 * s:4.1f}':>34}")
+        print(f"{b:>10} | {r['successes']:>8}/{r['attempts']:<9} | "
+              f"{'-' if m is None else f'{100 * m:5.1f}% +- {100 * s:4.1f}':>34}")
+    n = summary["attempts"]
+    wins = sum(r["successes"] for r in summary["per_bin"].values())
+    rate = summary["success_rate"]
+    print(f"{'all':>10} | {wins:>8}/{n:<9} | {'-' if rate is None else f'{100 * rate:5.1f}%':>34}")
     print("\nper category: " + ", ".join(f"{c} {v['successes']}/{v['attempts']}" for c, v in summary["per_category"].items()))
     print("failures: " + (", ".join(f"{k} {v}" for k, v in summary["failure_reasons"].items()) or "none"))
     print(f"median wall time per attempt: {summary['seconds_per_attempt_median']} s")

@@ -198,7 +198,7 @@ class BridgeRobot(Robot):
         return Observation(a["rgb"].copy(), P.depth_from_wire(a["depth_mm"]), a["intrinsics"].copy(),
                            a["T_base_cam"].copy(), float(m.body.get("timestamp", m.t_sent)))
 
-    def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
+    def pick(self, point_base: np.ndarray, approach_height_m: float) -> PickResult:
         body = {"point_base": [float(x) for x in point_base], "approach_height_m": float(approach_height_m)}
         try:
             m = self.client.call("pick", body)
@@ -252,7 +252,7 @@ class DryRunRobot(Robot):
     def observe(self) -> Observation:
         return self.robot.observe()
 
-    def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
+    def pick(self, point_base: np.ndarray, approach_height_m: float) -> PickResult:
         return PickResult(False, f"dry run: would pick at {np.round(point_base, 3).tolist()} m (base frame)")
 
     def place(self, basket: str) -> PlaceResult:

@@ -2,7 +2,7 @@
 
 Read with ``graspall.config.load_config`` like every other config, so an unknown key or a
 wrong type is an error naming it; ``validate`` refuses impossible limits before anything
-moves. Defaults are the RM65-B's controller limits (../shared/reference/rm65b.md).
+moves. Defaults are the RM65-B's controller limits (docs/rm65b.md).
 """
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from graspall.config import load_config, require
+from graspall.protocol import TrialProtocol, validate_protocol
 
 RM65B_JOINT_LIMITS_DEG = [178.0, 130.0, 135.0, 178.0, 128.0, 360.0]
 
@@ -25,14 +26,17 @@ class ServerConfig:
 
 @dataclass
 class SafetyConfig:
-    """Enforced by the server whatever a client asks; base frame, metres."""
-    workspace_min_m: list[float] = field(default_factory=lambda: [0.10, -0.60, -0.45])
-    workspace_max_m: list[float] = field(default_factory=lambda: [0.70, 0.60, 0.50])
+    """Enforced by the server whatever a client asks; the cell frame (the arm's base frame with the rail's
+    carriage at 0; docs/cell.md), metres."""
+    workspace_min_m: list[float] = field(default_factory=lambda: [0.10, -1.40, -0.45])
+    workspace_max_m: list[float] = field(default_factory=lambda: [0.70, 1.40, 0.50])
     approach_height_m: list[float] = field(default_factory=lambda: [0.02, 0.30])  # allowed pre-grasp hover range
     # Farthest one command may take the tool centre point (straight line). The default admits any
-    # pick from the home pose within the arm's reach; tighten it on a cell with a smaller workspace.
-    max_step_m: float = 1.25
+    # pick from the home pose within the arm's reach at either end of the rail; tighten it on a
+    # cell with a smaller workspace.
+    max_step_m: float = 3.0
     joint_limits_deg: list[float] = field(default_factory=lambda: list(RM65B_JOINT_LIMITS_DEG))  # +- per joint
+    rail_travel_m: list[float] = field(default_factory=lambda: [-1.3, 1.3])  # carriage range the rail may use
     max_speed_percent: float = 50.0  # highest controller speed (1-100 %) a driver may command
 
 
@@ -44,6 +48,19 @@ class SimDriverConfig:
     trials_per_bin: int | None = None
     rounds: int | None = None
     seed: int | None = None
+
+
+@dataclass
+class RailDriverConfig:
+    """The linear track under the pedestal, driven as the controller's extension axis (``rm_set_expand_pos``).
+
+    ``travel_m: [0, 0]`` is a fixed base. With a rail, ``units_per_m`` converts metres to the
+    position unit the controller was configured with for that axis (read it off the
+    controller's extension-axis settings); there is no default, the driver refuses to guess.
+    """
+    travel_m: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    units_per_m: float = 0.0
+    speed_percent: float = 20.0
 
 
 @dataclass
@@ -60,7 +77,13 @@ class RealmanConfig:
     tool_frame: str = ""  # controller tool frame to select at connect (poses are then the gripper's TCP)
     lift_height_m: float = 0.25
     grasp_depth_m: float = 0.01  # TCP this far below the seen surface point, so the fingers straddle the cloth
-    baskets: dict = field(default_factory=dict)  # name -> [x, y, z] release point in the base frame
+    # name -> [x, y, z] the middle of that tub's floor in the cell frame. A placement rides the rail to
+    # the tub, carries the garment over it at carry_height_m above the floor and lowers it to
+    # release_above_floor_m before opening, so the cloth rests on the floor first (docs/cell.md).
+    baskets: dict = field(default_factory=dict)
+    carry_height_m: float = 0.6
+    release_above_floor_m: float = 0.1
+    rail: RailDriverConfig = field(default_factory=RailDriverConfig)
     workspace_min_m: list[float] | None = None  # where garments lie (the loop's region of interest)
     workspace_max_m: list[float] | None = None
 
@@ -92,12 +115,8 @@ class ClientConfig:
 
 
 @dataclass
-class LoopConfig:
-    strategy: str = "depth-optimal"
-    k: int = 50
-    approach_height_m: float = 0.12
-    attempts: int = 10  # attempts on a cell without a scene schedule (a real cell)
-    bins: list[list[float]] = field(default_factory=lambda: [[0.0, 40.0], [40.0, 80.0], [80.0, 120.0]])
+class CellConfig:
+    attempts: int = 10  # attempts on a real cell (no scene schedule there; the sim twin sends its own budgets)
 
 
 @dataclass
@@ -106,7 +125,8 @@ class BridgeConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     driver: DriverConfig = field(default_factory=DriverConfig)
     client: ClientConfig = field(default_factory=ClientConfig)
-    loop: LoopConfig = field(default_factory=LoopConfig)
+    protocol: TrialProtocol = field(default_factory=TrialProtocol)  # a real cell's; the sim twin sends its own
+    cell: CellConfig = field(default_factory=CellConfig)
 
 
 def validate(cfg: BridgeConfig) -> BridgeConfig:
@@ -122,11 +142,27 @@ def validate(cfg: BridgeConfig) -> BridgeConfig:
              "safety.joint_limits_deg", f"must be 6 limits within the controller's {RM65B_JOINT_LIMITS_DEG}, "
              f"got {s.joint_limits_deg}")
     require(0 < s.max_speed_percent <= 100, "safety.max_speed_percent", f"must be in (0, 100], got {s.max_speed_percent}")
+    require(len(s.rail_travel_m) == 2 and s.rail_travel_m[0] <= 0 <= s.rail_travel_m[1], "safety.rail_travel_m",
+            f"must be [min, max] metres containing 0, got {s.rail_travel_m}")
     r = cfg.driver.realman
+    rail = r.rail
+    require(len(rail.travel_m) == 2 and rail.travel_m[0] <= 0 <= rail.travel_m[1], "driver.realman.rail.travel_m",
+            f"must be [min, max] metres containing 0 ([0, 0]: no rail), got {rail.travel_m}")
+    require(s.rail_travel_m[0] <= rail.travel_m[0] and rail.travel_m[1] <= s.rail_travel_m[1],
+            "driver.realman.rail.travel_m", f"{rail.travel_m} goes beyond safety.rail_travel_m {s.rail_travel_m}")
+    if rail.travel_m[1] > rail.travel_m[0]:
+        require(rail.units_per_m > 0, "driver.realman.rail.units_per_m",
+                "must be the controller's extension-axis units per metre (> 0) when the rail has travel")
+        require(0 < rail.speed_percent <= s.max_speed_percent, "driver.realman.rail.speed_percent",
+                f"{rail.speed_percent} % is above safety.max_speed_percent ({s.max_speed_percent} %) or not positive")
+    require(r.carry_height_m > r.release_above_floor_m > 0, "driver.realman.carry_height_m",
+            f"need carry_height_m > release_above_floor_m > 0, got {r.carry_height_m}, {r.release_above_floor_m}")
     for key in ("speed_percent", "approach_speed_percent"):
         v = getattr(r, key)
         require(0 < v <= s.max_speed_percent, f"driver.realman.{key}",
                  f"{v} % is above safety.max_speed_percent ({s.max_speed_percent} %) or not positive")
+    validate_protocol(cfg.protocol)
+    require(cfg.cell.attempts > 0, "cell.attempts", f"must be a positive count, got {cfg.cell.attempts}")
     require(cfg.driver.name in ("sim", "realman"), "driver.name", f"unknown driver '{cfg.driver.name}'; allowed: sim, realman")
     require(cfg.server.heartbeat_timeout_s > 0, "server.heartbeat_timeout_s", "must be positive")
     require(0 < c.heartbeat_s < cfg.server.heartbeat_timeout_s, "client.heartbeat_s",

@@ -287,7 +287,7 @@ class BridgeServer:
         if req.type == "pick":
             def pick():
                 point = P.vector(b, "point_base", 3)
-                approach = P.number(b, "approach_height_m", 0.0, 10.0, default=0.12)
+                approach = P.number(b, "approach_height_m", 0.0, 10.0)
                 self.safety.check_pick(point, approach, d.tcp_base())
                 r = d.pick(point, approach)
                 path = np.array(r.joint_path, dtype=np.float64).reshape(-1, 6)

@@ -6,7 +6,9 @@ segmentation of the last observation (the oracle segmenter).
 """
 from __future__ import annotations
 
+import functools
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -14,7 +16,8 @@ from graspall.hal import Observation, PickResult, PlaceResult, Robot, RobotError
 from graspall.imaging import GREY_WEIGHTS, depth_to_mm, mm_to_depth
 from sim.depth_sensor import apply_depth_noise
 from sim.lighting import IlluminationSetting, record, render_group
-from sim.rm65b import GRASP_TILTS_DEG, UnreachableError, grasp_direction, solve_pointing, solve_top_down
+from sim.config import ArmConfig, TrialConfig
+from sim.rm65b import GRASP_TILTS_DEG, UnreachableError, forward_kinematics, grasp_direction, solve_pointing
 from sim.robot import HOME_Q
 from sim.trials import TrialWorld
 
@@ -30,6 +33,7 @@ class SimRobot(Robot):
         self.timing = {"physics_s": 0.0, "render_s": 0.0, "planning_s": 0.0}
         self.last_lifted: int | None = None  # cloth body the last pick lifted (for the judge)
         self.realtime = False  # pace motion to the wall clock, as the real arm moves (the sim twin's option)
+        self.before_lowering: Callable[[], None] | None = None  # called over the tub (pictures, tests)
 
     # --- the interface -----------------------------------------------------------------------------
     @property
@@ -38,15 +42,9 @@ class SimRobot(Robot):
 
     @property
     def workspace(self) -> tuple[np.ndarray, np.ndarray]:
-        s = self.tw.state.layout.surface
-        # The drop patch grown by 0.2 m (garments spread beyond it), but never back over the arm.
-        signs = np.array([[-1, -1], [-1, 1], [1, -1], [1, 1]])
-        xy = s.to_world(signs * (s.half_size + 0.2))
-        corners = np.array([self._to_base(np.array([*p, s.centre[2]])) for p in xy])
-        lo, hi = corners.min(axis=0), corners.max(axis=0)
-        lo[0] = max(lo[0], 0.12)  # base x points into the furniture: nothing behind the arm's front
-        lo[2], hi[2] = lo[2] - 0.1, hi[2] + 0.4  # from just below the surface to well above it
-        return lo, hi
+        """The served region (cell frame): where the arm can pick from its rail, checked by ``preflight``."""
+        from sim.trials import served_region
+        return served_region(self.tw.cfg, self.tw.state.layout.scene_type)
 
     def observe(self) -> Observation:
         if self.light is None:
@@ -60,7 +58,7 @@ class SimRobot(Robot):
             oracle[base.segmentation == g.body] = g.category_id
         self._oracle = oracle
         self.timing["render_s"] += time.perf_counter() - t0
-        T_base_cam = self.tw.arm.T_base_world @ cam.T_world_cam
+        T_base_cam = self.tw.arm.T_cell_world @ cam.T_world_cam  # the loop's frame is the cell frame
         # Millimetre depth, as an RGB-D sensor delivers it, the dataset stores it and the bridge carries it,
         # with the sensor's noise and holes where the world's config turns them on (as the dataset has them).
         world = self.tw.cfg.world
@@ -69,17 +67,19 @@ class SimRobot(Robot):
         self._last_obs = Observation(rgb, depth, cam.intrinsics.copy(), T_base_cam, time.time())
         return self._last_obs
 
-    def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
+    def pick(self, point_base: np.ndarray, approach_height_m: float) -> PickResult:
+        """Drive the carriage in front of ``point_base`` (cell frame), then approach, pinch the top layer, lift."""
         self._check_running()
         arm = self.tw.arm
         self.last_lifted = None
         t0 = time.perf_counter()
-        plan = self._plan_pick(point_base, approach_height_m)
+        s, local = self._carriage_for(np.asarray(point_base, dtype=np.float64))
+        plan = plan_pick(local, approach_height_m, self.tw.cfg.arm, arm.q)
+        self.timing["planning_s"] += time.perf_counter() - t0
         if isinstance(plan, str):
-            self.timing["planning_s"] += time.perf_counter() - t0
             return PickResult(False, f"unreachable: {plan}")
         above, down, lift = plan
-        self.timing["planning_s"] += time.perf_counter() - t0
+        self._rail(s)
         path = self._move(above) + self._move(down)
         pinch = arm.close_gripper({g.body: (lambda g=g: g.vertices(self.tw.client)) for g in self.tw.remaining()},
                                   self._step)
@@ -91,37 +91,31 @@ class SimRobot(Robot):
         return PickResult(True, "", path)
 
     def place(self, basket: str) -> PlaceResult:
+        """Raise the garment into the carry pose, ride to its tub, lower it until it rests on the floor, open."""
         self._check_running()
         if basket not in self.baskets:
             raise UnknownBasketError(f"no basket named '{basket}'; this robot has {self.baskets}")
-        arm = self.tw.arm
+        arm, cfg = self.tw.arm, self.tw.cfg
         if arm.pinch.empty:
             return PlaceResult(False, basket, "nothing held")
-        bin_ = self.tw.basket(basket)
-        over = self._to_base(bin_.release_point(self.tw.cfg.baskets.carry_above_rim_m))
-        into = self._to_base(bin_.release_point(self.tw.cfg.baskets.release_above_rim_m))
         t0 = time.perf_counter()
-        try:
-            # Over the bin high enough for the hanging cloth to clear the rim, then down into it.
-            q_over = solve_top_down(over, arm.q).q
-            q_into = solve_top_down(into, q_over).q
-        except UnreachableError as exc:
-            self.timing["planning_s"] += time.perf_counter() - t0
-            arm.open_gripper(self._step)  # it cannot be carried forever: it drops where it is
-            return PlaceResult(False, basket, f"basket unreachable: {exc}")
-        # Carry high over the arm's own base first, so the hanging cloth clears the bins' rims.
-        heading = over[:2] / max(np.linalg.norm(over[:2]), 1e-9)
-        try:
-            q_via = solve_top_down(np.array([*(0.22 * heading), self.tw.cfg.arm.carry_height_m]), arm.q).q
-        except UnreachableError:
-            q_via = None
+        s, local = self._carriage_for(self._to_cell(self.tw.basket(basket).centre))
+        plan = plan_place(local, forward_kinematics(arm.q, tcp=True)[:2, 3], cfg, arm.q)
         self.timing["planning_s"] += time.perf_counter() - t0
-        if q_via is not None:
-            self._move(q_via)
-        self._move(q_over)
-        self._move(q_into)
+        if isinstance(plan, str):
+            arm.open_gripper(self._step)  # it cannot be carried forever: it drops where it is
+            return PlaceResult(False, basket, f"basket unreachable: {plan}")
+        carry_here, carry_there, lowering = plan
+        self._move(carry_here)
+        self._rail(s)
+        self._move(carry_there)
+        self._timed_settle(cfg.arm.swing_settle_s)
+        if self.before_lowering is not None:
+            self.before_lowering()
+        for q in lowering:  # slowly, so the cloth piles onto the tub floor instead of swinging
+            self._move(q, cfg.arm.lower_speed_scale)
         arm.open_gripper(self._step)
-        self._timed_settle(self.tw.cfg.settle_after_place_s)
+        self._timed_settle(cfg.settle_after_place_s)
         return PlaceResult(True, basket)
 
     def home(self) -> None:
@@ -134,25 +128,6 @@ class SimRobot(Robot):
     @property
     def stopped(self) -> bool:
         return self._stopped
-
-    def _plan_pick(self, point: np.ndarray, approach_height_m: float) -> tuple[np.ndarray, ...] | str:
-        """Pre-grasp, grasp and lift joints for the most nearly top-down axis that reaches all three."""
-        arm, a = self.tw.arm, self.tw.cfg.arm
-        reason = ""
-        for tilt in GRASP_TILTS_DEG:
-            axis = grasp_direction(point, tilt)
-            try:
-                above = solve_pointing(point - axis * approach_height_m, axis, arm.q).q
-                down = solve_pointing(point + axis * a.grasp_depth_m, axis, above).q
-                # Lift straight up and a little towards the base, where the arm is strongest.
-                radial = np.array([point[0], point[1], 0.0]) / max(np.linalg.norm(point[:2]), 1e-9)
-                lift = solve_pointing(point + [0, 0, a.lift_height_m] - 0.1 * radial, axis, down).q
-                return above, down, lift
-            except UnreachableError as exc:
-                reason = str(exc)
-                if "beyond the arm's reach" in reason:
-                    break
-        return f"no grasp within {GRASP_TILTS_DEG[-1]:.0f} degrees of top-down: {reason}"
 
     # --- sim-only helpers --------------------------------------------------------------------------
     def set_light(self, setting: IlluminationSetting) -> None:
@@ -170,8 +145,19 @@ class SimRobot(Robot):
         truth, obs = self.oracle_mask(), self._last_obs
         return bool(((truth > 0) & workspace_mask(obs.depth, base_points(obs), self.workspace)).any())
 
-    def _to_base(self, p_world: np.ndarray) -> np.ndarray:
-        return (self.tw.arm.T_base_world @ np.append(p_world, 1.0))[:3]
+    def _to_cell(self, p_world: np.ndarray) -> np.ndarray:
+        return (self.tw.arm.T_cell_world @ np.append(p_world, 1.0))[:3]
+
+    def _carriage_for(self, point_cell: np.ndarray) -> tuple[float, np.ndarray]:
+        """The carriage position that puts ``point_cell`` straight ahead of (or behind) the arm, and the
+        point in the arm's base frame there; past the rail's ends the arm reaches sideways."""
+        lo, hi = self.tw.arm.rail_travel
+        s = float(np.clip(point_cell[1], lo, hi))
+        return s, point_cell - np.array([0.0, s, 0.0])
+
+    def _rail(self, s: float) -> None:
+        physics = self._step if not self.tw.arm.pinch.empty else self._check_running
+        self.tw.arm.move_rail(s, self._paced(physics), self.tw.cfg.world.scene.physics_dt)
 
     def _check_running(self) -> None:
         if self._stopped:
@@ -188,19 +174,28 @@ class SimRobot(Robot):
         self.tw.settle(seconds)
         self.timing["physics_s"] += time.perf_counter() - t0
 
-    def _move(self, q: np.ndarray) -> list[list[float]]:
+    def _move(self, q: np.ndarray, speed_scale: float | None = None) -> list[list[float]]:
         """Follow the joint path; the cloth is stepped along only while the gripper holds some.
 
-        The arm does not collide with cloth (reference facts), so while nothing is held the
-        resting garments cannot be affected by the motion and stepping them would only burn
+        The arm does not collide with cloth (docs/pybullet_cloth.md), so while nothing is held
+        the resting garments cannot be affected by the motion and stepping them would only burn
         time; the path is still timed and recorded as the controller would run it, and a
         ``stop`` still halts it at the next control step.
         """
         self._check_running()
-        physics = self._step if not self.tw.arm.pinch.empty else self._check_running
-        dt = self.tw.cfg.world.scene.physics_dt
+        arm = self.tw.arm
+        physics = self._step if not arm.pinch.empty else self._check_running
+        scale, arm.speed_scale = arm.speed_scale, speed_scale or arm.speed_scale
+        try:
+            return arm.move_joints(q, self._paced(physics), self.tw.cfg.world.scene.physics_dt)
+        finally:
+            arm.speed_scale = scale
+
+    def _paced(self, physics):
+        """``physics`` as one control step, paced to the wall clock when ``realtime`` is on."""
         if not self.realtime:
-            return self.tw.arm.move_joints(q, physics, dt)
+            return physics
+        dt = self.tw.cfg.world.scene.physics_dt
         due = time.perf_counter()
 
         def paced() -> None:
@@ -208,7 +203,89 @@ class SimRobot(Robot):
             physics()
             due += dt
             time.sleep(max(0.0, due - time.perf_counter()))
-        return self.tw.arm.move_joints(q, paced, dt)
+        return paced
+
+
+PLACE_TILTS_DEG = (0.0, 20.0, 35.0, 50.0, 65.0, 80.0, 90.0)  # lowering: top-down first, else leaning outward
+
+
+def _solve_leaning(point: np.ndarray, tilts: tuple[float, ...], seed: np.ndarray) -> np.ndarray:
+    """Joints for the TCP at ``point`` (arm base frame) with the gripper as nearly along the first tilt as reaches."""
+    reason = ""
+    for tilt in tilts:
+        try:
+            return solve_pointing(point, grasp_direction(point, tilt), seed).q
+        except UnreachableError as exc:
+            reason = str(exc)
+            if "beyond the arm's reach" in reason:
+                break
+    raise UnreachableError(reason)
+
+
+def plan_pick(point: np.ndarray, approach_height_m: float, a: ArmConfig,
+              q_seed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | str:
+    """Pre-grasp, grasp and lift joints (arm base frame) for the most nearly top-down axis that reaches all
+    three; a string saying why when none does."""
+    reason = ""
+    for tilt in GRASP_TILTS_DEG:
+        axis = grasp_direction(point, tilt)
+        try:
+            above = solve_pointing(point - axis * approach_height_m, axis, q_seed).q
+            down = solve_pointing(point + axis * a.grasp_depth_m, axis, above).q
+            lift = solve_pointing(point + np.array([0.0, 0.0, a.lift_height_m]), axis, down).q
+            return above, down, lift
+        except UnreachableError as exc:
+            reason = str(exc)
+            if "beyond the arm's reach" in reason:
+                break
+    return f"no grasp within {GRASP_TILTS_DEG[-1]:.0f} degrees of top-down: {reason}"
+
+
+def plan_place(tub_floor: np.ndarray, heading: np.ndarray, cfg: TrialConfig,
+               q_seed: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]] | str:
+    """Joints to carry held cloth to a tub and lower it in (arm base frame), or why not.
+
+    ``tub_floor`` is the middle of the tub's floor relative to the carriage where it will stop,
+    ``heading`` the (x, y) direction the arm faces now. The carry pose holds the gripper level
+    at ``carry_height_m``, ``carry_radius_m`` from the arm's axis that way, so the cloth hangs as
+    high as the arm can hold it; over the tub the arm swings to the far side and goes down and
+    across the tub, as nearly top-down as it reaches, to ``release_above_floor_m`` over the
+    floor, so the garment rests in the tub before the fingers open. Returns (carry pose, over
+    the tub, the lowering waypoints).
+    """
+    a, b = cfg.arm, cfg.baskets
+    d = np.asarray(heading, dtype=np.float64)[:2]
+    d = d / max(np.linalg.norm(d), 1e-9)
+    try:
+        carry_here = _solve_leaning(np.array([*(a.carry_radius_m * d), a.carry_height_m]), (90.0, 80.0, 65.0, 50.0),
+                                    q_seed)
+        over, *lowering = _lowering_path(tuple(np.round(tub_floor, 6)), a.carry_height_m, b.release_above_floor_m,
+                                         b.lay_m)
+    except UnreachableError as exc:
+        return str(exc)
+    return carry_here, over, lowering
+
+
+@functools.lru_cache(maxsize=64)
+def _lowering_path(tub_floor: tuple[float, float, float], carry_height_m: float, release_above_floor_m: float,
+                   lay_m: float) -> list[np.ndarray]:
+    """Joints over the tub's far side at the carry height, gripper level, then down and across to the near
+    side (closer to the arm's axis, where it reaches lowest), as nearly top-down as the arm reaches.
+
+    It depends on the tub's place relative to the carriage only, which is the same for every tub
+    the rail stops in front of, so it is solved once (from a fixed seed, so the answer never
+    depends on what ran before).
+    """
+    from sim.robot import HOME_Q
+    floor = np.array(tub_floor)
+    inward = -floor[:2] / max(np.linalg.norm(floor[:2]), 1e-9)
+    heights = np.linspace(carry_height_m, floor[2] + release_above_floor_m, 3)
+    path, seed = [], HOME_Q
+    for i, z in enumerate(heights):
+        xy = floor[:2] + inward * lay_m * (i / (len(heights) - 1) - 0.5)
+        seed = _solve_leaning(np.array([*xy, z]), PLACE_TILTS_DEG if i else tuple(reversed(PLACE_TILTS_DEG)), seed)
+        path.append(seed)
+    return path
 
 
 class OracleSegmenter:

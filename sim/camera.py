@@ -1,6 +1,6 @@
 """The overhead RGB-D camera: intrinsics and extrinsics from config, and TinyRenderer render passes.
 
-Conventions (../shared/DESIGN.md): the camera frame is OpenCV's (x right, y down, z
+Conventions (the README's "The world"): the camera frame is OpenCV's (x right, y down, z
 forward); ``T_world_cam`` maps camera coordinates to world coordinates; depth is metric
 z along the optical axis (what an RGB-D sensor reports), float32 metres.
 """

@@ -11,11 +11,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from graspall.config import ConfigError, from_dict, load_config, require
+from graspall.protocol import TrialProtocol, validate_protocol
 
 GARMENT_CATEGORIES: tuple[str, ...] = (
     "top", "trousers", "brief", "skirt", "sock", "glove", "hat", "tie", "scarf",
 )  # the nine categories the paper names; semantic id = position in the config's list + 1
 SCENE_TYPES: tuple[str, ...] = ("sofa", "bed")  # the paper's living-room sofa and bedroom bed
+PEDESTAL_HALF_M = 0.08  # half side of the square pedestal (carriage column) the arm stands on
 
 
 @dataclass
@@ -29,7 +31,7 @@ class SceneConfig:
     fold_probability: float = 0.6  # chance a garment starts partly folded (wrinkles, double layers)
     furniture_jitter_m: float = 0.05  # position jitter of the furniture, per axis
     furniture_yaw_jitter_deg: float = 4.0
-    physics_dt: float = 1.0 / 300.0  # s; 1/240 rests at the margin (reference facts); 1/300 halves cloth-cloth blow-ups
+    physics_dt: float = 1.0 / 300.0  # s; 1/240 rests at the margin (docs/pybullet_cloth.md); 1/300 halves cloth-cloth blow-ups
     settle_max_s: float = 1.6  # s of simulated time at most
     settle_min_s: float = 0.5  # s before the stillness test may stop settling
     settle_speed_mps: float = 0.05  # settled when no vertex moves faster than this
@@ -228,18 +230,41 @@ def validate_trials(cfg: "TrialConfig") -> "TrialConfig":
     """Raise ``ConfigError`` for an impossible trial setting (and any impossible world setting)."""
     validate(cfg.world)
     a, b = cfg.arm, cfg.baskets
-    require(cfg.trials > 0, "trials", f"must be a positive count, got {cfg.trials}")
-    require(cfg.rounds > 0, "rounds", f"must be a positive count, got {cfg.rounds}")
-    require(cfg.attempts_per_scene > 0, "attempts_per_scene", f"must be a positive count, got {cfg.attempts_per_scene}")
-    require(cfg.k > 0, "k", f"must be a positive count of candidate pixels, got {cfg.k}")
-    require(cfg.strategy in ("depth-optimal", "centre"), "strategy",
-             f"unknown strategy '{cfg.strategy}'; allowed: ['depth-optimal', 'centre']")
-    require(len(cfg.bins) > 0 and all(len(x) == 2 and 0 <= x[0] < x[1] <= 256 for x in cfg.bins), "bins",
-             f"must be [low, high] luminance pairs within 0-256, got {cfg.bins}")
-    require(len(cfg.patch_half_m) == 2 and min(cfg.patch_half_m) > 0, "patch_half_m",
-             f"must be two positive half sizes, got {cfg.patch_half_m}")
+    validate_protocol(cfg.protocol)
     require(0 < a.speed_scale <= 1, "arm.speed_scale", f"must be in (0, 1], got {a.speed_scale}")
-    require(b.size_m > 0.05 and b.height_m > 0.05, "baskets.size_m", "bins must be larger than 5 cm")
+    require(0 < a.lower_speed_scale <= 1, "arm.lower_speed_scale", f"must be in (0, 1], got {a.lower_speed_scale}")
+    require(a.lift_height_m > 0, "arm.lift_height_m", f"must be positive, got {a.lift_height_m}")
+    require(a.carry_height_m > 0, "arm.carry_height_m", f"must be positive (above the base), got {a.carry_height_m}")
+    r = cfg.rail
+    _range(r.travel_m, "rail.travel_m", -5.0, 5.0)
+    require(r.travel_m[0] <= 0 <= r.travel_m[1], "rail.travel_m", f"must contain 0 (the cell origin), got {r.travel_m}")
+    require(r.speed_mps > 0, "rail.speed_mps", f"must be positive, got {r.speed_mps}")
+    for name in cfg.world.scene.types:
+        require(name in r.centre_along_edge_m, "rail.centre_along_edge_m",
+                f"has no entry for scene type '{name}'; give one per scene type in {list(cfg.world.scene.types)}")
+    p = cfg.pick_area
+    for key in ("reach_m", "across_m", "height_m", "drop_reach_m", "drop_across_m"):
+        _range(getattr(p, key), f"pick_area.{key}", -5.0, 5.0)
+    require(p.reach_m[0] > 0, "pick_area.reach_m", f"must lie in front of the rail (> 0 m), got {p.reach_m}")
+    require(p.reach_m[0] <= p.drop_reach_m[0] and p.drop_reach_m[1] <= p.reach_m[1], "pick_area.drop_reach_m",
+            f"must lie inside pick_area.reach_m {p.reach_m}, got {p.drop_reach_m}")
+    require(p.across_m[0] <= p.drop_across_m[0] and p.drop_across_m[1] <= p.across_m[1], "pick_area.drop_across_m",
+            f"must lie inside pick_area.across_m {p.across_m}, got {p.drop_across_m}")
+    require(b.width_m > 0.05 and b.depth_m > 0.05 and b.height_m > 0.05, "baskets.width_m",
+            "tubs must be larger than 5 cm in every direction")
+    for name, w in b.widths_m.items():
+        require(name in cfg.world.scene.categories, f"baskets.widths_m.{name}",
+                f"is not one of the trial categories {list(cfg.world.scene.categories)}")
+        require(isinstance(w, (int, float)) and 0.05 < w <= 1.0, f"baskets.widths_m.{name}",
+                f"must be a tub width in (0.05, 1.0] m, got {w!r}")
+    require(b.gap_m >= 0, "baskets.gap_m", f"must be >= 0 (a negative gap overlaps neighbouring tubs), got {b.gap_m}")
+    require(b.row_offset_m - b.depth_m / 2 >= PEDESTAL_HALF_M + 0.02, "baskets.row_offset_m",
+            f"tubs would overlap the pedestal: need row_offset_m - depth_m / 2 >= {PEDESTAL_HALF_M + 0.02} m, "
+            f"got {b.row_offset_m - b.depth_m / 2:.3f}")
+    require(0 < b.release_above_floor_m < b.floor_below_base_m, "baskets.release_above_floor_m",
+            f"must be in (0, floor_below_base_m = {b.floor_below_base_m}) m, got {b.release_above_floor_m}")
+    require(0 <= b.lay_m <= b.depth_m - 0.1, "baskets.lay_m", f"must be in [0, depth_m - 0.1] m, got {b.lay_m}")
+    require(a.swing_settle_s >= 0, "arm.swing_settle_s", f"must be >= 0 s, got {a.swing_settle_s}")
     require(0 < b.inside_fraction < 1, "baskets.inside_fraction", f"must be in (0, 1), got {b.inside_fraction}")
     return cfg
 
@@ -255,43 +280,70 @@ def sim_config_from_dict(data: dict) -> SimConfig:
 
 
 # --- closed-loop grasp trials (run_sim.py) ---------------------------------------------------------
+# The cell frame: origin at the middle of the rail at the arm base's height, x pointing into the
+# furniture, y along the rail, z up. With the carriage at s the arm's own base frame is the cell
+# frame moved by s along y; everything the loop sees (grasp points, the camera's extrinsics, the
+# served region) is in the cell frame. docs/cell.md describes the cell with its numbers.
+@dataclass
+class RailConfig:
+    """The linear track the arm's pedestal rides on, along the furniture's open edge (cell y)."""
+    travel_m: list[float] = field(default_factory=lambda: [-1.3, 1.3])  # carriage range (m); [0, 0] = fixed base
+    speed_mps: float = 1.2  # peak carriage speed
+    # Where the rail's middle sits, from the furniture edge's middle along the cell y axis, per scene
+    # type. The bed's cell y points to its foot; its headboard and wall are 1.1-1.35 m from the
+    # mattress middle, so its rail (and the row of tubs) moves 0.6 m towards the foot.
+    centre_along_edge_m: dict[str, float] = field(default_factory=lambda: {"sofa": 0.0, "bed": 0.6})
+
+
 @dataclass
 class ArmConfig:
-    standoff_m: float = 0.05  # arm base this far out from the furniture's open edge
-    base_above_surface_m: float = 0.1  # base this far above the seat/mattress top: room to lift cloth clear
-    speed_scale: float = 0.8  # fraction of the controller's joint speed limits
-    approach_height_m: float = 0.12  # pre-grasp hover above the grasp point
+    standoff_m: float = 0.05  # rail line this far out from the furniture's open edge
+    base_above_surface_m: float = 0.1  # arm base this far above the seat/mattress top (pedestal height)
+    speed_scale: float = 0.8  # fraction of the controller's joint speed limits (faster whips held cloth apart)
     grasp_depth_m: float = 0.012  # TCP below the seen surface point, so the pads straddle the cloth
-    lift_height_m: float = 0.4  # above the grasp point after the pinch
-    carry_height_m: float = 0.32  # TCP above the arm's base while swinging over it to a basket
+    lift_height_m: float = 0.15  # straight up from the grasp point after the pinch
+    carry_height_m: float = 0.6  # TCP above the arm base in the carry pose (gripper level, cloth hanging below)
+    carry_radius_m: float = 0.25  # TCP from the arm's axis in the carry pose
+    lower_speed_scale: float = 0.5  # fraction of the joint speed limits while lowering cloth into a basket
+    swing_settle_s: float = 0.4  # hold still over the tub before lowering, so the cloth's swing from the ride dies down
+
+
+@dataclass
+class PickAreaConfig:
+    """Where grasp points are served and where garments are laid; cell frame, from the furniture edge's middle."""
+    reach_m: list[float] = field(default_factory=lambda: [0.2, 0.43])  # served: distance in front of the rail (x)
+    across_m: list[float] = field(default_factory=lambda: [-0.6, 0.6])  # served: along the edge (y)
+    height_m: list[float] = field(default_factory=lambda: [-0.04, 0.25])  # served: above the work surface (z)
+    drop_reach_m: list[float] = field(default_factory=lambda: [0.27, 0.36])  # garment centres are dropped in here
+    drop_across_m: list[float] = field(default_factory=lambda: [-0.4, 0.4])
 
 
 @dataclass
 class BasketConfig:
-    size_m: float = 0.2  # square bins
-    height_m: float = 0.3
-    rim_below_base_m: float = 0.25  # bins stand on stands that put their rims just below the arm's base
-    carry_above_rim_m: float = 0.4  # TCP height over the rim while moving over the bin (the cloth hangs below)
-    release_above_rim_m: float = 0.05  # TCP above the rim at release
-    inner_radius_m: float = 0.25  # two arcs of bins around the arm, on the side away from the furniture
-    outer_radius_m: float = 0.4  # the arm reaches 0.46 m with the gripper down at its base height
-    inside_fraction: float = 0.5  # success: more than this share of the garment's vertices in its bin
+    """Open tubs in one row behind the rail, one per category, each on a stand."""
+    width_m: float = 0.28  # along the row (cell y), for a category ``widths_m`` does not name
+    # Per category: a garment held by a pinch hangs about 0.4 m wide, so the large ones get wide tubs.
+    widths_m: dict[str, float] = field(default_factory=lambda: {
+        "top": 0.42, "trousers": 0.42, "skirt": 0.42, "scarf": 0.36, "tie": 0.28,
+        "brief": 0.22, "sock": 0.2, "glove": 0.2, "hat": 0.22})
+    depth_m: float = 0.4  # away from the rail (cell x)
+    height_m: float = 0.32  # wall height: cloth leaning on a wall slides in; the carry pose clears the rims
+    gap_m: float = 0.02  # between neighbouring tubs
+    row_offset_m: float = 0.36  # tub centres this far behind the rail line (cell -x)
+    floor_below_base_m: float = 0.45  # tub floor this far below the arm base (the stand's height follows)
+    release_above_floor_m: float = 0.1  # TCP above the tub floor when the gripper opens: the cloth rests there
+    lay_m: float = 0.2  # while lowering, the TCP moves this far across the tub, far side to near side, laying
+    # the cloth along the tub's depth (its longer side) instead of heaping it across its width
+    inside_fraction: float = 0.5  # success: more than this share of the garment's vertices in its tub
 
 
 @dataclass
 class TrialConfig:
     world: SimConfig = field(default_factory=SimConfig)  # scene, camera, light, sensor of the trials
     arm: ArmConfig = field(default_factory=ArmConfig)
+    rail: RailConfig = field(default_factory=RailConfig)
+    pick_area: PickAreaConfig = field(default_factory=PickAreaConfig)
     baskets: BasketConfig = field(default_factory=BasketConfig)
-    # Top-down, the arm reaches grasp points 0.2-0.45 m from its base (the elbow limit and the
-    # 0.466 m wrist reach): garments are dropped on a patch in that band.
-    patch_half_m: list[float] = field(default_factory=lambda: [0.18, 0.08])  # drop patch half sizes: across, inward
-    patch_inset_m: float = 0.26  # patch centre this far into the furniture from its open edge
-    bins: list[list[float]] = field(default_factory=lambda: [[0.0, 40.0], [40.0, 80.0], [80.0, 120.0]])
-    trials: int = 15  # grasp attempts per luminance bin and round (the paper's 15)
-    rounds: int = 3
-    attempts_per_scene: int = 3  # a scene is re-observed and grasped until empty or this many attempts
-    strategy: str = "depth-optimal"
-    k: int = 50  # candidate pixels of the depth-optimal search
-    seed: int = 10_000  # disjoint from dataset seeds by default
-    settle_after_place_s: float = 0.6
+    protocol: TrialProtocol = field(default_factory=TrialProtocol)  # bins, trials, rounds, the loop's settings
+    seed: int = 10_000  # the schedule's scenes and lights; disjoint from dataset seeds by default
+    settle_after_place_s: float = 0.6  # before the judge looks: the released garment comes to rest

@@ -3,7 +3,7 @@
 Every garment is a single-layer cloth cut from a category-typical 2-D outline (a flat-laid
 T-shirt, trousers with two legs, a glove with fingers, ...), sized from per-category
 ranges, meshed by resampling the outline, filling a hex grid and keeping the Delaunay
-triangles whose centroid lies inside (reference facts: no LGPL ``triangle`` package).
+triangles whose centroid lies inside (docs/pybullet_cloth.md: no LGPL ``triangle`` package).
 """
 from __future__ import annotations
 

@@ -22,8 +22,9 @@ from tqdm import tqdm
 
 from graspall.config import ConfigError, to_dict
 from graspall.parallel import ParallelError, run_jobs
-from graspall.dataset import (FORMAT_VERSION, DatasetError, atomic_write_bytes, atomic_write_json, complete_scenes,
-                              read_header, remove_stale_temporaries, split_of, write_manifest, write_scene)
+from graspall.dataset import (FORMAT_VERSION, DatasetError, atomic_write_bytes, atomic_write_json, check_writable,
+                              complete_scenes, read_header, remove_stale_temporaries, split_of, write_manifest,
+                              write_scene)
 from sim.config import SimConfig, load_sim_config, validate
 
 # Keys that may differ between runs into the same folder without changing what a scene is.
@@ -53,12 +54,9 @@ def prepare_folder(out: Path, cfg: SimConfig, allow_mixed: bool) -> str:
     """Create or check the dataset folder; returns the config fingerprint. No scene work happens here."""
     fp = config_fingerprint(cfg)
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write-probe-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
+        check_writable(out)
     except OSError as exc:
-        raise DatasetError(f"output folder {out} is not writable: {exc.strerror or exc}") from None
+        raise DatasetError(f"output folder {out} is not writable: {exc}") from None
     config_text = yaml.safe_dump(to_dict(cfg), sort_keys=False).encode()
     if (out / "dataset.json").exists():
         header = read_header(out)

@@ -1,6 +1,6 @@
 """The Realman RM65-B arm: its published kinematics, our URDF of it with a parallel gripper, FK and IK.
 
-Numbers are from ../shared/reference/rm65b.md (Realman's kinematic description and SDK):
+Numbers are from docs/rm65b.md (Realman's kinematic description and SDK):
 six revolute z-axis joints with the origins below, the controller's joint and speed
 limits, the link masses. ``forward_kinematics`` is checked against Realman's own
 offline SDK (``Robotic_Arm`` ``Algo``) in the tests; the URDF uses the same table, so

@@ -2,10 +2,14 @@
 
 The arm is position-controlled like the real controller: joint trajectories respect the
 controller's speed limits and are followed exactly (the joints are set each physics
-step while the cloth is simulated). Closing the gripper pinches what is really between
-the finger pads: the cloth vertices inside the jaw at closing are anchored to the finger
-on their side (reference facts: anchors are the working practice, with robot-cloth
-collision off for stability). Nothing inside means nothing is held.
+step while the cloth is simulated). It stands on a pedestal that rides a linear rail
+(the cell frame's y axis, docs/cell.md); the carriage moves with the same smooth profile
+under its own speed limit. Closing the gripper pinches the garment the fingers meet: of
+the cloth between the finger pads, only the top layer (the garment with the vertex
+nearest the palm, the first surface the descending fingers touched) is anchored, each
+vertex to the finger on its side (docs/pybullet_cloth.md: anchors are the working
+practice, with robot-cloth collision off for stability). Nothing inside means nothing
+is held.
 """
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from sim.config import PEDESTAL_HALF_M
 from sim.scenes import yaw_matrix
 from sim.rm65b import (FINGER_LENGTH_M, FINGER_STROKE_M, JOINT_LIMITS, MAX_SPEED, forward_kinematics,
                        write_urdf)
@@ -41,16 +46,33 @@ class Pinch:
 
 
 class SimArm:
-    """The arm loaded into a world client, base at ``base_position`` with ``base_yaw``."""
+    """The arm on its rail carriage in a world client.
 
-    def __init__(self, client, workdir: Path, base_position: np.ndarray, base_yaw: float, speed_scale: float = 0.6):
+    ``cell_origin`` / ``cell_yaw`` place the cell frame in the world (the rail's middle at the
+    arm base's height); the carriage starts at 0 and moves within ``rail_travel`` (m).
+    """
+
+    def __init__(self, client, workdir: Path, cell_origin: np.ndarray, cell_yaw: float, speed_scale: float = 0.6,
+                 rail_travel: tuple[float, float] = (0.0, 0.0), rail_speed_mps: float = 0.8):
         self.client = client
-        self.base_position = np.asarray(base_position, dtype=np.float64)
-        self.base_yaw = float(base_yaw)
+        self.base_yaw = float(cell_yaw)
         self.speed_scale = speed_scale  # fraction of the controller's joint speed limits used
+        self.rail_travel = (float(rail_travel[0]), float(rail_travel[1]))
+        self.rail_speed_mps = float(rail_speed_mps)
+        self.rail_s = 0.0  # carriage position along the cell y axis (m)
+        self.T_world_cell = np.eye(4)
+        self.T_world_cell[:3, :3] = yaw_matrix(cell_yaw)
+        self.T_world_cell[:3, 3] = np.asarray(cell_origin, dtype=np.float64)
+        self.T_cell_world = np.linalg.inv(self.T_world_cell)
+        base_z = self.T_world_cell[2, 3]
+        c = client
+        quat = c.getQuaternionFromEuler([0, 0, cell_yaw])
+        half = [PEDESTAL_HALF_M, PEDESTAL_HALF_M, base_z / 2]
+        self.pedestal = c.createMultiBody(0, c.createCollisionShape(c.GEOM_BOX, halfExtents=half),
+                                          c.createVisualShape(c.GEOM_BOX, halfExtents=half, rgbaColor=[0.3, 0.3, 0.32, 1]),
+                                          basePosition=[*self.T_world_cell[:2, 3], base_z / 2], baseOrientation=quat)
         urdf = write_urdf(Path(workdir) / "rm65b_gripper.urdf")
-        quat = client.getQuaternionFromEuler([0, 0, base_yaw])
-        self.body = client.loadURDF(str(urdf), self.base_position.tolist(), quat, useFixedBase=True)
+        self.body = client.loadURDF(str(urdf), self.T_world_cell[:3, 3].tolist(), quat, useFixedBase=True)
         joints = {client.getJointInfo(self.body, i)[1].decode(): i for i in range(client.getNumJoints(self.body))}
         links = {client.getJointInfo(self.body, i)[12].decode(): i for i in range(client.getNumJoints(self.body))}
         self.arm_joints = [joints[f"joint_{k}"] for k in range(1, 7)]
@@ -58,19 +80,50 @@ class SimArm:
         self.finger_links = {1: links["finger_left"], -1: links["finger_right"]}
         self.tcp_link = links["tcp"]
         self.links = [-1] + list(range(client.getNumJoints(self.body)))
-        self.T_world_base = np.eye(4)
-        self.T_world_base[:3, :3] = yaw_matrix(base_yaw)
-        self.T_world_base[:3, 3] = self.base_position
-        self.T_base_world = np.linalg.inv(self.T_world_base)
+        self._quat = quat
         self.q = HOME_Q.copy()
         self.opening = FINGER_STROKE_M
         self._apply(self.q, self.opening)
         self.pinch = Pinch()
 
+    @property
+    def T_world_base(self) -> np.ndarray:
+        """(4, 4) world pose of the arm's base frame: the cell frame moved by the carriage along y."""
+        T = self.T_world_cell.copy()
+        T[:3, 3] += self.T_world_cell[:3, 1] * self.rail_s
+        return T
+
+    @property
+    def base_in_cell(self) -> np.ndarray:
+        """(3,) the arm base's origin in the cell frame."""
+        return np.array([0.0, self.rail_s, 0.0])
+
     def ignore_collisions_with(self, body: int) -> None:
-        """Robot-cloth contact off on every link: anchored cloth with contact on explodes (reference facts)."""
+        """Robot-cloth contact off on every link and the pedestal: anchored cloth with contact on explodes
+        (docs/pybullet_cloth.md); the pedestal is part of the robot."""
         for link in self.links:
             self.client.setCollisionFilterPair(self.body, body, link, -1, 0)
+        self.client.setCollisionFilterPair(self.pedestal, body, -1, -1, 0)
+
+    def _place_carriage(self) -> None:
+        p = self.T_world_base[:3, 3]
+        self.client.resetBasePositionAndOrientation(self.body, p.tolist(), self._quat)
+        self.client.resetBasePositionAndOrientation(self.pedestal, [p[0], p[1], p[2] / 2], self._quat)
+
+    def move_rail(self, s_target: float, step: Callable[[], None], dt: float) -> None:
+        """Drive the carriage to ``s_target`` (m, cell y) with a cosine profile under the rail's speed limit."""
+        lo, hi = self.rail_travel
+        if not lo - 1e-9 <= s_target <= hi + 1e-9:
+            raise ValueError(f"rail target {s_target:.3f} m is outside the rail's travel [{lo}, {hi}] m")
+        delta = float(s_target) - self.rail_s
+        if abs(delta) < 1e-6:
+            return
+        n = max(1, int(np.ceil(abs(delta) * (np.pi / 2) / self.rail_speed_mps / dt)))
+        start = self.rail_s
+        for i in range(1, n + 1):
+            self.rail_s = start + (0.5 - 0.5 * np.cos(np.pi * i / n)) * delta
+            self._place_carriage()
+            step()
 
     def _apply(self, q: np.ndarray, opening: float) -> None:
         for j, v in zip(self.arm_joints, q):
@@ -112,26 +165,32 @@ class SimArm:
         step()
 
     def close_gripper(self, cloths: dict[int, Callable[[], np.ndarray]], step: Callable[[], None]) -> Pinch:
-        """Close the jaw and anchor the cloth vertices that lie between the pads.
+        """Close the jaw on the top layer: the garment between the pads whose cloth lies nearest the palm.
 
         ``cloths`` maps each cloth body to a function returning its (V, 3) world vertices.
+        The fingers descend onto the garment they meet first; a garment below it is pressed
+        under, not lifted, so only the top garment's vertices between the pads are anchored.
         """
         T_tcp_world = np.linalg.inv(self.tcp_world())
         half_gap = self.opening + PINCH_MARGIN_M  # each finger travels ``opening`` from the centre plane
         z_lo = -(FINGER_LENGTH_M - 0.015) - PINCH_MARGIN_M  # finger base (TCP is 15 mm above the tips)
         z_hi = 0.015 + PINCH_MARGIN_M  # finger tips
         pinch = Pinch()
+        between: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         for body, vertices in cloths.items():
             v = vertices()
             local = (T_tcp_world[:3, :3] @ v.T).T + T_tcp_world[:3, 3]
             inside = ((np.abs(local[:, 0]) <= FINGER_WIDTH_M / 2 + PINCH_MARGIN_M) &
                       (np.abs(local[:, 1]) <= half_gap) & (local[:, 2] >= z_lo) & (local[:, 2] <= z_hi))
-            held = np.nonzero(inside)[0]
+            if inside.any():
+                between[body] = (np.nonzero(inside)[0], local)
+        if between:  # the top layer: local z runs along the gripper axis, from the palm (low) to the tips
+            top = min(between, key=lambda b: between[b][1][between[b][0], 2].min())
+            held, local = between[top]
             for i in held:
                 side = 1 if local[i, 1] >= 0 else -1
-                pinch.anchors.append(self.client.createSoftBodyAnchor(body, int(i), self.body, self.finger_links[side]))
-            if held.size:
-                pinch.vertices[body] = held.tolist()
+                pinch.anchors.append(self.client.createSoftBodyAnchor(top, int(i), self.body, self.finger_links[side]))
+            pinch.vertices[top] = held.tolist()
         self.opening = 0.004 if not pinch.empty else 0.0  # closed on cloth, or on nothing
         self._apply(self.q, self.opening)
         step()

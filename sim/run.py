@@ -9,7 +9,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from graspall.config import ConfigError
+from graspall.config import ConfigError, project_path
 from graspall.loop import Attempt, GraspLoop
 from graspall.trials import attempt_row, record_attempt
 from sim.config import TrialConfig
@@ -20,6 +20,7 @@ def make_perception(spec: str, categories: list[str]):
     if spec == "oracle":
         from sim.backend import OracleSegmenter
         return OracleSegmenter
+    spec = str(project_path(spec))
     if not Path(spec).is_file():
         raise ConfigError(f"--perception: checkpoint {spec} does not exist "
                           "(use 'oracle' or a checkpoint written by python -m graspall.train)")
@@ -33,29 +34,32 @@ def make_perception(spec: str, categories: list[str]):
 
 
 def run_trials(cfg: TrialConfig, record: Path | None = None, gui: bool = False, quiet: bool = False,
-               perception=None, rounds: list[int] | None = None) -> list[dict]:
-    """All rounds of trials (or only ``rounds``); one row per attempt. ``perception`` is a
-    ``(robot) -> segmenter`` (default: oracle)."""
+               perception=None, rounds: list[int] | None = None, parts: list[tuple[int, int]] | None = None) -> list[dict]:
+    """The trials of every (round, bin) part in this process (or only ``parts``, or every part of ``rounds``);
+    one row per attempt. ``perception`` is a ``(robot) -> segmenter`` (default: oracle)."""
     from sim.backend import OracleSegmenter, SimRobot
     from sim.trials import TrialSchedule, TrialWorld
     perception = perception or OracleSegmenter
+    from sim.trials import schedule_parts
+    if rounds is not None:
+        parts = [p for p in schedule_parts(cfg.protocol) if p[0] in rounds]
     tw = TrialWorld(cfg, gui=gui)
-    schedule = TrialSchedule(tw, SimRobot, rounds)
+    schedule = TrialSchedule(tw, SimRobot, parts)
     categories = list(cfg.world.scene.categories)
     rows: list[dict] = []
-    progress = tqdm(total=len(schedule.rounds) * len(cfg.bins) * cfg.trials, desc="attempts", unit="attempt",
+    pr = cfg.protocol
+    progress = tqdm(total=len(schedule.parts) * pr.trials, desc="attempts", unit="attempt",
                     disable=quiet)
     try:
         while (ep := schedule.next_episode()) is not None:
-            loop = GraspLoop(ep.robot, perception(ep.robot), categories, cfg.strategy, cfg.k, ep.budget,
-                             cfg.arm.approach_height_m)
+            loop = GraspLoop(ep.robot, perception(ep.robot), categories, pr, ep.budget)
 
             def on_attempt(a: Attempt, ep=ep) -> None:
                 robot = ep.robot
                 outcome = schedule.judge(ep, a.luminance, a.holding, a.placed, a.basket, a.pixel)
                 if outcome is None:  # the scene is cleared: nothing was left to miss
                     return
-                row = attempt_row(ep.round, len(rows), ep.scene, ep.scene_type, outcome["bin"], a, outcome)
+                row = attempt_row(ep.round, outcome["attempt"], ep.scene, ep.scene_type, outcome["bin"], a, outcome)
                 row["robot_seconds"] = {k: round(v, 3) for k, v in robot.timing.items()}
                 for k in robot.timing:
                     robot.timing[k] = 0.0
@@ -69,3 +73,34 @@ def run_trials(cfg: TrialConfig, record: Path | None = None, gui: bool = False, 
         progress.close()
         tw.close()
     return rows
+
+
+def _part_job(job: dict) -> tuple[list[int], list[dict]]:
+    """One (round, bin) part of the trials in its own process (module-level, so a worker can run it)."""
+    from graspall.config import from_dict
+    cfg = from_dict(TrialConfig, job["cfg"])
+    perception = make_perception(job["perception"], list(cfg.world.scene.categories))
+    record = Path(job["record"]) if job["record"] else None
+    return job["part"], run_trials(cfg, record, quiet=True, perception=perception, parts=[tuple(job["part"])])
+
+
+def run_parts(cfg: TrialConfig, perception: str, workers: int, record: Path | None = None,
+              quiet: bool = False) -> list[dict]:
+    """Every (round, bin) part of the trials, each in a fresh process, ``workers`` at a time; rows in run order.
+
+    PyBullet keeps process-wide state that nudges a later simulation in the same process, so
+    a part is only reproducible in a process of its own: with one worker or many, every part
+    runs the same way and a run gives the same attempts whatever ``workers`` is.
+    """
+    from graspall.config import to_dict
+    from graspall.parallel import run_jobs
+    from sim.trials import schedule_parts
+    order = schedule_parts(cfg.protocol)
+    jobs = [{"cfg": to_dict(cfg), "perception": perception, "part": list(p), "record": str(record) if record else None}
+            for p in order]
+    by_part: dict[tuple[int, int], list[dict]] = {}
+    with tqdm(total=len(jobs), desc="parts (round x bin)", unit="part", disable=quiet) as progress:
+        for part, rows in run_jobs(_part_job, jobs, workers, fresh=True):
+            by_part[tuple(part)] = rows
+            progress.update(1)
+    return [row for p in order for row in by_part[p]]

@@ -1,7 +1,9 @@
 """The trial world: a settled scene with the arm beside the furniture, baskets behind it, and the judge.
 
-Garments are dropped on a patch of the seat or mattress next to the furniture's open
-edge, where the arm can reach them top-down; the overhead camera looks at that patch.
+The cell (docs/cell.md): the arm's pedestal rides a rail along the furniture's open edge,
+one tub per category stands in a row behind the rail, and garments are laid in the
+cell's pick area, the band of the seat or mattress the arm serves from the rail; the
+overhead camera looks at that area.
 Success judging sits here, with the trial logic, not in the arm: a trial succeeds when
 the garment that was lifted is of the basket's category and most of its vertices rest
 inside that basket.
@@ -13,7 +15,7 @@ from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
-from graspall.trials import bin_label
+from graspall.protocol import bin_label, bin_of
 from sim.baskets import Basket, basket_layout, build_basket
 from sim.config import TrialConfig
 from sim.robot import SimArm
@@ -54,12 +56,18 @@ class TrialWorld:
     def close(self) -> None:
         self.world.close()
 
+    def cell_frame(self, layout: SceneLayout) -> np.ndarray:
+        """(4, 4) world pose of the cell frame for ``layout``: x into the furniture, y along the rail."""
+        return cell_frame(self.cfg, layout)
+
     def _reachable_patch(self, layout: SceneLayout) -> SceneLayout:
-        ap = layout.approach
-        centre_xy = ap.edge_point[:2] + ap.inward * self.cfg.patch_inset_m
-        yaw = float(np.arctan2(ap.inward[1], ap.inward[0]))
-        surface = WorkSurface(np.array([*centre_xy, layout.surface.centre[2]]),
-                              np.array(self.cfg.patch_half_m)[::-1], yaw)  # x of the patch runs inward
+        """The layout with its drop region moved to the cell's drop patch (where an operator lays garments)."""
+        T = self.cell_frame(layout)
+        p, shift = self.cfg.pick_area, self.cfg.rail.centre_along_edge_m[layout.scene_type]
+        centre = T @ np.array([np.mean(p.drop_reach_m), np.mean(p.drop_across_m) - shift, 0.0, 1.0])
+        half = np.array([np.ptp(p.drop_reach_m), np.ptp(p.drop_across_m)]) / 2  # x of the patch runs inward
+        yaw = float(np.arctan2(T[1, 0], T[0, 0]))
+        surface = WorkSurface(np.array([*centre[:2], layout.surface.centre[2]]), half, yaw)
         return replace(layout, surface=surface)
 
     def new_scene(self, rng: np.random.Generator, scene_type: str | None = None,
@@ -67,23 +75,21 @@ class TrialWorld:
         """Settle a new scene on the reachable patch, then stand the arm and the baskets beside it."""
         self.state = self.world.build_scene(rng, scene_type, categories, surface_override=self._reachable_patch)
         self.placed = set()
-        ap, a = self.state.layout.approach, self.cfg.arm
-        base_xy = ap.edge_point[:2] - ap.inward * a.standoff_m
-        base_z = self.state.layout.surface.centre[2] + a.base_above_surface_m
-        yaw = float(np.arctan2(ap.inward[1], ap.inward[0]))
-        c = self.client
-        pedestal = c.createMultiBody(0, c.createCollisionShape(c.GEOM_BOX, halfExtents=[0.08, 0.08, base_z / 2]),
-                                     c.createVisualShape(c.GEOM_BOX, halfExtents=[0.08, 0.08, base_z / 2],
-                                                         rgbaColor=[0.3, 0.3, 0.32, 1]),
-                                     basePosition=[*base_xy, base_z / 2])
-        self.arm = SimArm(c, self.world.workdir, np.array([*base_xy, base_z]), yaw, a.speed_scale)
-        self.baskets = basket_layout(list(self.cfg.world.scene.categories), self.arm.T_world_base, self.cfg.baskets)
+        T = self.cell_frame(self.state.layout)
+        yaw = float(np.arctan2(T[1, 0], T[0, 0]))
+        c, r = self.client, self.cfg.rail
+        self.arm = SimArm(c, self.world.workdir, T[:3, 3], yaw, self.cfg.arm.speed_scale, tuple(r.travel_m), r.speed_mps)
+        if r.travel_m[1] > r.travel_m[0]:  # the track on the floor, a little longer than the carriage's travel
+            half = [0.12, (r.travel_m[1] - r.travel_m[0]) / 2 + 0.12, 0.015]
+            mid = T @ np.array([0.0, 0.5 * (r.travel_m[0] + r.travel_m[1]), 0.0, 1.0])
+            c.createMultiBody(0, c.createCollisionShape(c.GEOM_BOX, halfExtents=half),
+                              c.createVisualShape(c.GEOM_BOX, halfExtents=half, rgbaColor=[0.45, 0.45, 0.48, 1]),
+                              basePosition=[mid[0], mid[1], half[2]], baseOrientation=c.getQuaternionFromEuler([0, 0, yaw]))
+        self.baskets = basket_layout(list(self.cfg.world.scene.categories), T, self.cfg.baskets)
         for i, b in enumerate(self.baskets):
             build_basket(c, b, BASKET_COLOURS[i % len(BASKET_COLOURS)])
         for g in self.state.garments:
             self.arm.ignore_collisions_with(g.body)
-            # The pedestal is part of the robot: robot-cloth contact is off for all of it, as for the arm.
-            c.setCollisionFilterPair(pedestal, g.body, -1, -1, 0)
         return self.state
 
     def step(self) -> None:
@@ -119,6 +125,26 @@ class TrialWorld:
         return Outcome(True, "", g.category, inside)
 
 
+def cell_frame(cfg: TrialConfig, layout: SceneLayout) -> np.ndarray:
+    """(4, 4) world pose of the cell frame: the rail's middle at the arm base's height, x into the furniture."""
+    ap, a = layout.approach, cfg.arm
+    along = np.array([-ap.inward[1], ap.inward[0]])
+    origin = ap.edge_point[:2] - ap.inward * a.standoff_m + along * cfg.rail.centre_along_edge_m[layout.scene_type]
+    T = np.eye(4)
+    T[:2, 0], T[:2, 1] = ap.inward, along
+    T[:3, 3] = [*origin, layout.surface.centre[2] + a.base_above_surface_m]
+    return T
+
+
+def served_region(cfg: TrialConfig, scene_type: str) -> tuple[np.ndarray, np.ndarray]:
+    """Cell-frame (min, max) corners of the box the loop may choose grasp points from."""
+    p, shift = cfg.pick_area, cfg.rail.centre_along_edge_m[scene_type]
+    surface_z = -cfg.arm.base_above_surface_m
+    lo = np.array([p.reach_m[0], p.across_m[0] - shift, surface_z + p.height_m[0]])
+    hi = np.array([p.reach_m[1], p.across_m[1] - shift, surface_z + p.height_m[1]])
+    return lo, hi
+
+
 def light_for_bin(tw: TrialWorld, low: float, high: float, rng: np.random.Generator,
                   tries: int = 4) -> tuple["IlluminationSetting", float]:
     """A light setting whose frame of the current scene falls in the luminance bin [low, high).
@@ -144,109 +170,123 @@ def light_for_bin(tw: TrialWorld, low: float, high: float, rng: np.random.Genera
 
 
 def preflight(cfg: TrialConfig) -> None:
-    """Refuse, before any scene is built, a layout whose baskets or drop patch the arm cannot reach.
+    """Refuse, before any scene is built, a cell whose pick area or tubs the arm cannot serve.
 
-    Checked in the arm's base frame, where the layout is defined: every basket's carry and
-    release points, and the corners of the drop patch at the surface height.
+    Checked in the cell frame, where the cell is defined: the served region lies within the
+    rail's travel for every scene type and the arm picks at every point of a grid over it
+    (near and far edge, low and high, from the home pose); every tub stands within the
+    rail's travel and the arm can carry a garment to it and lower it in.
     """
     from graspall.config import ConfigError
-    from sim.baskets import basket_layout
+    from sim.backend import plan_pick, plan_place
+    from sim.baskets import row_positions
     from sim.robot import HOME_Q
-    from sim.rm65b import UnreachableError, solve_grasp, solve_top_down
-    a, b = cfg.arm, cfg.baskets
-    base = np.eye(4)
-    base[2, 3] = 1.0  # any height: only the rim's offset below the base matters
-    for bin_ in basket_layout(list(cfg.world.scene.categories), base, b):
-        for name, above in (("carry", b.carry_above_rim_m), ("release", b.release_above_rim_m)):
-            p = bin_.release_point(above) - base[:3, 3]
-            try:
-                solve_top_down(p, HOME_Q)
-            except UnreachableError as exc:
-                raise ConfigError(f"baskets: the {bin_.name} basket's {name} point {np.round(p, 3).tolist()} m "
-                                  f"(base frame) is out of the arm's reach; bring baskets.inner_radius_m / "
-                                  f"outer_radius_m or rim_below_base_m closer ({exc})") from None
-    near = a.standoff_m + cfg.patch_inset_m - cfg.patch_half_m[1]
-    far = a.standoff_m + cfg.patch_inset_m + cfg.patch_half_m[1]
-    for x in (near, far):
-        for y in (-cfg.patch_half_m[0], cfg.patch_half_m[0]):
-            p = np.array([x, y, -a.base_above_surface_m])
-            try:
-                solve_grasp(p, HOME_Q)
-            except UnreachableError:
-                raise ConfigError(f"patch_half_m / patch_inset_m: the drop patch corner {np.round(p, 3).tolist()} m "
-                                  "(base frame) is out of the arm's reach; garments there could never be grasped") from None
+    lo_t, hi_t = cfg.rail.travel_m
+    for scene_type in cfg.world.scene.types:
+        lo, hi = served_region(cfg, scene_type)
+        if lo[1] < lo_t - 1e-9 or hi[1] > hi_t + 1e-9:
+            raise ConfigError(f"pick_area.across_m: for the {scene_type} the served region runs {lo[1]:.2f} to "
+                              f"{hi[1]:.2f} m along the rail (cell y), beyond rail.travel_m {cfg.rail.travel_m}; "
+                              "lengthen the rail or narrow the pick area")
+    lo, hi = served_region(cfg, cfg.world.scene.types[0])
+    for x in np.linspace(lo[0], hi[0], 5):
+        for z in np.linspace(lo[2], hi[2], 3):
+            plan = plan_pick(np.array([x, 0.0, z]), cfg.protocol.approach_height_m, cfg.arm, HOME_Q)
+            if isinstance(plan, str):
+                raise ConfigError(f"pick_area.reach_m / height_m: the arm cannot pick at {x:.3f} m in front of the rail, "
+                                  f"{z - lo[2] + cfg.pick_area.height_m[0]:+.3f} m above the surface ({plan}); "
+                                  f"allowed: a served region the arm reaches, e.g. reach_m within [0.2, 0.43]")
+    b = cfg.baskets
+    ys = row_positions(list(cfg.world.scene.categories), b)
+    if ys[0] < lo_t - 1e-9 or ys[-1] > hi_t + 1e-9:
+        raise ConfigError(f"baskets.widths_m / width_m / gap_m: the row of {len(ys)} tub centres runs {ys[0]:.2f} to "
+                          f"{ys[-1]:.2f} m along the rail, beyond rail.travel_m {cfg.rail.travel_m}; narrow the tubs "
+                          "or lengthen the rail")
+    floor = np.array([-b.row_offset_m, 0.0, -b.floor_below_base_m])
+    plan = plan_place(floor, np.array([1.0, 0.0]), cfg, HOME_Q)
+    if isinstance(plan, str):
+        raise ConfigError(f"baskets.row_offset_m / floor_below_base_m / release_above_floor_m: the arm cannot lower "
+                          f"a garment to {b.release_above_floor_m} m over a tub floor {b.floor_below_base_m} m below "
+                          f"its base and {b.row_offset_m} m behind the rail ({plan})")
 
 
 @dataclass
 class Episode:
     """One scene of a trial run: the robot over it, the bin its light was chosen for, its attempt budget."""
     round: int
-    scene: int  # scene number within the round (its seed is (cfg.seed, round, scene))
+    scene: int  # scene number within its part (its seed is (cfg.seed, round, bin, scene))
     scene_type: str
     robot: "SimRobot"
-    bin: int
+    bin: int  # the part's bin, the one its light was chosen for
     budget: int
 
 
-class TrialSchedule:
-    """Which scene comes next, lit for which bin, so that every round gets ``cfg.trials`` attempts per bin.
+def schedule_parts(protocol) -> list[tuple[int, int]]:
+    """Every (round, bin) of a trial run, in the order a whole run walks them."""
+    return [(r, b) for r in range(protocol.rounds) for b in range(len(protocol.bins))]
 
-    ``run_sim.py`` and the sim twin behind the bridge both walk this schedule, so the same
-    seeds give the same scenes, lights and budgets over either path. A round's scenes
-    depend only on (seed, round, scene number), so ``rounds`` may pick a subset: the
-    benchmark runs each round in its own process and gets the rounds a whole run would.
+
+class TrialSchedule:
+    """Which scene comes next, lit for which bin, so that every round gets ``protocol.trials`` attempts per bin.
+
+    A run is made of parts, one per (round, bin): a part's scenes are drawn from the stream
+    (seed, round, bin, scene number) and lit for its bin, until that bin has ``trials``
+    attempts. Parts depend on nothing but their own stream, so they can run in any number
+    of processes and a run gives the same attempts whatever ran them; ``run_sim.py`` and the
+    sim twin behind the bridge both walk this schedule, so the same seeds give the same
+    scenes, lights and budgets over either path. ``parts`` picks a subset (default: all).
     """
 
     def __init__(self, tw: TrialWorld, robot_factory: Callable[[TrialWorld, np.random.Generator], "SimRobot"],
-                 rounds: Sequence[int] | None = None):
+                 parts: Sequence[tuple[int, int]] | None = None):
         self.tw, self.cfg, self.robot_factory = tw, tw.cfg, robot_factory
-        self.rounds = list(range(self.cfg.rounds)) if rounds is None else list(rounds)
-        bad = [r for r in self.rounds if not 0 <= r < self.cfg.rounds]
+        self.protocol = pr = tw.cfg.protocol
+        self.parts = schedule_parts(pr) if parts is None else [tuple(p) for p in parts]
+        bad = [p for p in self.parts if not (0 <= p[0] < pr.rounds and 0 <= p[1] < len(pr.bins))]
         if bad:
-            raise ValueError(f"rounds {bad} are outside the config's {self.cfg.rounds} rounds")
-        self._next_round, self.scene_no = 0, 0
-        self.counts = [0] * len(self.cfg.bins)
+            raise ValueError(f"parts {bad} are outside the protocol's {pr.rounds} rounds x {len(pr.bins)} bins")
+        self._next, self.scene_no = 0, 0
+        self.counts = [0] * len(pr.bins)
+        self.attempt_no = 0  # attempts counted in the current part
 
     @property
     def done(self) -> bool:
-        return self._next_round >= len(self.rounds)
+        return self._next >= len(self.parts)
 
     @property
     def round(self) -> int:
-        return self.rounds[self._next_round]
+        return self.parts[self._next][0]
 
     def next_episode(self) -> Episode | None:
-        """Build and light the next scene; ``None`` when every round is complete."""
-        from graspall.trials import bin_of
+        """Build and light the next scene; ``None`` when every part is complete."""
         from sim.world import SceneSetupError
-        cfg = self.cfg
+        cfg, pr = self.cfg, self.protocol
         while not self.done:
-            if min(self.counts) >= cfg.trials:
-                self._next_round, self.scene_no, self.counts = self._next_round + 1, 0, [0] * len(cfg.bins)
+            rnd, target = self.parts[self._next]
+            if self.counts[target] >= pr.trials:
+                self._next, self.scene_no, self.counts, self.attempt_no = self._next + 1, 0, [0] * len(pr.bins), 0
                 continue
-            target = int(np.argmin(self.counts))
-            rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, self.round, self.scene_no]))
+            rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, rnd, target, self.scene_no]))
             self.scene_no += 1
             try:
                 state = self.tw.new_scene(rng)
             except SceneSetupError:
                 continue
             robot = self.robot_factory(self.tw, rng)
-            setting, lum = light_for_bin(self.tw, *cfg.bins[target], rng)
-            measured = bin_of(lum, cfg.bins)
-            if measured is None or self.counts[measured] >= cfg.trials:
-                continue  # this scene cannot be lit into a bin that still needs attempts
+            setting, lum = light_for_bin(self.tw, *pr.bins[target], rng)
+            if bin_of(lum, pr.bins) != target:
+                continue  # this scene could not be lit into the part's bin
             robot.set_light(setting)
-            budget = min(cfg.attempts_per_scene, cfg.trials - self.counts[measured])
-            return Episode(self.round, self.scene_no - 1, state.layout.scene_type, robot, measured, budget)
+            budget = min(pr.attempts_per_scene, pr.trials - self.counts[target])
+            return Episode(rnd, self.scene_no - 1, state.layout.scene_type, robot, target, budget)
         return None
 
     def count(self, episode: Episode, luminance: float) -> int:
         """Count one attempt of ``episode``; returns the bin it falls in (its frame's own luminance decides)."""
-        from graspall.trials import bin_of
-        b = bin_of(luminance, self.cfg.bins)
+        b = bin_of(luminance, self.protocol.bins)
         b = episode.bin if b is None else b  # the same light; a removed garment can nudge the mean
         self.counts[b] += 1
+        self.attempt_no += 1
         return b
 
     def judge(self, episode: Episode, luminance: float, holding: bool, placed: bool, basket: str | None,
@@ -271,6 +311,7 @@ class TrialSchedule:
         target_id = int(truth[pixel[1], pixel[0]]) if pixel is not None else 0
         categories = self.cfg.world.scene.categories
         return {"success": o.success, "reason": reason, "lifted": o.garment_category,
-                "inside_fraction": o.inside_fraction, "bin": bin_label(self.cfg.bins, b),
-                "round": episode.round, "scene": episode.scene, "scene_type": episode.scene_type,
+                "inside_fraction": o.inside_fraction, "bin": bin_label(self.protocol.bins, b),
+                "round": episode.round, "part": bin_label(self.protocol.bins, episode.bin),
+                "attempt": self.attempt_no - 1, "scene": episode.scene, "scene_type": episode.scene_type,
                 "target": categories[target_id - 1] if target_id > 0 else None}

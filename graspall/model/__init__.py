@@ -60,8 +60,10 @@ def save_checkpoint(path: str | Path, model: nn.Module, cfg: ExperimentConfig, c
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    """The checkpoint dict, loaded without unpickling arbitrary objects."""
-    path = Path(path)
+    """The checkpoint dict, loaded without unpickling arbitrary objects; a repo-relative path resolves from any
+    folder (``graspall.config.project_path``)."""
+    from graspall.config import project_path
+    path = project_path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}")
     try:

@@ -1,6 +1,6 @@
 """The RM65-B through Realman's official SDK (PyPI ``robotic-arm``), with an RGB-D camera beside it.
 
-Units at the SDK boundary follow ../shared/reference/rm65b.md: joints in degrees, poses as
+Units at the SDK boundary follow docs/rm65b.md: joints in degrees, poses as
 ``[x, y, z (m), rx, ry, rz (rad)]`` of the tool frame (set the gripper's tool frame on the
 controller, or name it in ``driver.realman.tool_frame``), speeds in percent, gripper
 values 1-1000. Every joint target is solved offline with the SDK's own inverse
@@ -8,6 +8,12 @@ kinematics and passed through the server's safety check before the arm is asked 
 A pick closes the gripper under force control; something is held when the fingers stop
 on it (gripper mode 6) rather than closing fully. ``stop`` calls the controller's fastest
 stop; the driver then refuses motion until ``home``.
+
+Points arrive in the cell frame (docs/cell.md): with a rail (``driver.realman.rail``) the
+driver first drives the carriage, as the controller's extension axis, to the point's
+position along the rail (within its travel), then solves the arm for the point relative
+to the carriage. A placement rides to the tub, carries the garment over it and lowers it
+until the cloth rests on the tub floor before the gripper opens.
 """
 from __future__ import annotations
 
@@ -101,8 +107,9 @@ class RealmanDriver(Driver):
         rgb, depth, K, stamp = self.camera.frame()
         return Observation(rgb, depth, K, self.T_base_cam.copy(), stamp)
 
-    def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
-        p = np.asarray(point_base, dtype=float)
+    def pick(self, point_base: np.ndarray, approach_height_m: float) -> PickResult:
+        self._check_running()
+        s, p = self._carriage_for(np.asarray(point_base, dtype=float))
         poses = {"above": self._pose(p + [0, 0, approach_height_m]), "at": self._pose(p - [0, 0, self.cfg.grasp_depth_m]),
                  "lift": self._pose(p + [0, 0, self.cfg.lift_height_m])}
         try:
@@ -111,6 +118,7 @@ class RealmanDriver(Driver):
             return PickResult(False, f"unreachable: {exc}")
         c, a = self.cfg, self.arm
         fast, slow = self._speed(c.speed_percent), self._speed(c.approach_speed_percent)
+        self._rail(s)
         self._run("open the gripper", a.rm_set_gripper_release, c.gripper_speed, True, self._gripper_timeout())
         self._run("move above the grasp point", a.rm_movej_p, poses["above"], fast, 0, 0, 1)
         self._run("descend", a.rm_movel, poses["at"], slow, 0, 0, 1)
@@ -123,13 +131,21 @@ class RealmanDriver(Driver):
     def place(self, basket: str) -> PlaceResult:
         if basket not in self._baskets:
             raise UnknownBasketError(f"no basket named '{basket}'; this cell has {self.baskets}")
-        over = self._pose(self._baskets[basket])
+        self._check_running()
+        c = self.cfg
+        s, floor = self._carriage_for(self._baskets[basket])
+        over = self._pose(floor + [0, 0, c.carry_height_m])
+        down = self._pose(floor + [0, 0, c.release_above_floor_m])
         try:
-            self._plan([over])
+            self._plan([over, down])
         except Refused as exc:
             return PlaceResult(False, basket, f"basket unreachable: {exc}")
-        self._run(f"carry to the {basket} basket", self.arm.rm_movej_p, over, self._speed(self.cfg.speed_percent), 0, 0, 1)
-        self._run("release", self.arm.rm_set_gripper_release, self.cfg.gripper_speed, True, self._gripper_timeout())
+        self._run("raise the garment", self.arm.rm_movel, self._pose(self._tcp_local() + [0, 0, 0.1]),
+                  self._speed(c.speed_percent), 0, 0, 1)
+        self._rail(s)
+        self._run(f"carry over the {basket} basket", self.arm.rm_movej_p, over, self._speed(c.speed_percent), 0, 0, 1)
+        self._run("lower into the basket", self.arm.rm_movel, down, self._speed(c.approach_speed_percent), 0, 0, 1)
+        self._run("release", self.arm.rm_set_gripper_release, c.gripper_speed, True, self._gripper_timeout())
         return PlaceResult(True, basket)
 
     def home(self) -> None:
@@ -152,13 +168,48 @@ class RealmanDriver(Driver):
                 "pose": list(s["pose"]), "stopped": self._stopped.is_set(), "error": s.get("err")}
 
     def tcp_base(self) -> np.ndarray | None:
-        return np.array(self.state()["tcp_base"], dtype=float)
+        """The TCP in the cell frame: the arm's own reading plus the carriage's position."""
+        return self._tcp_local() + [0.0, self._rail_position(), 0.0]
 
     def close(self) -> None:
         self.camera.close()
         self.arm.rm_delete_robot_arm()
 
     # --- helpers -------------------------------------------------------------------------------------
+    @property
+    def _has_rail(self) -> bool:
+        lo, hi = self.cfg.rail.travel_m
+        return hi > lo
+
+    def _tcp_local(self) -> np.ndarray:
+        return np.array(self.state()["tcp_base"], dtype=float)
+
+    def _rail_position(self) -> float:
+        """Carriage position (m) from the controller's extension-axis state; 0 without a rail."""
+        if not self._has_rail:
+            return 0.0
+        code, s = self.arm.rm_get_expand_state()
+        if code != 0:
+            raise RobotError(f"rail state: {describe(code)}")
+        return float(s["pos"]) / self.cfg.rail.units_per_m
+
+    def _carriage_for(self, point_cell: np.ndarray) -> tuple[float, np.ndarray]:
+        """The carriage position that puts ``point_cell`` in front of the arm, and the point relative to it."""
+        lo, hi = self.cfg.rail.travel_m
+        s = float(np.clip(point_cell[1], lo, hi))
+        return s, np.asarray(point_cell, dtype=float) - [0.0, s, 0.0]
+
+    def _rail(self, s: float) -> None:
+        """Drive the carriage to ``s`` metres (blocking), within the rail's and the safety's travel."""
+        if not self._has_rail:
+            return
+        lo, hi = self.safety.cfg.rail_travel_m
+        if not lo <= s <= hi:
+            raise Refused(f"rail position {s:.3f} m is outside safety.rail_travel_m [{lo}, {hi}]")
+        r = self.cfg.rail
+        self._run(f"ride the rail to {s:.3f} m", self.arm.rm_set_expand_pos, self._speed(r.speed_percent),
+                  int(round(s * r.units_per_m)), 1)
+
     def _pose(self, p: np.ndarray) -> list[float]:
         return [float(p[0]), float(p[1]), float(p[2]), *map(float, self.cfg.tool_down_rpy)]
 
@@ -193,6 +244,10 @@ class RealmanDriver(Driver):
     def _ok(self, code: int, what: str) -> None:
         if code != 0:
             raise RobotError(f"{what}: {describe(code)}")
+
+    def _check_running(self) -> None:
+        if self._stopped.is_set():
+            raise StoppedError("the arm was stopped; home() to resume")
 
     def _run(self, what: str, command, *args) -> None:
         """One blocking SDK command, never issued after a stop; one that a stop cut short reports the stop."""

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspall.config import load_config
+from graspall.config import ConfigError, load_config, to_dict
 from graspall.hal import Observation, PickResult, PlaceResult, RobotError
-from graspall.trials import bin_label
+from graspall.protocol import bin_label
 from real.config import SimDriverConfig
 from real.drivers import Driver
 from real.safety import Safety
@@ -28,9 +28,9 @@ class _GuardedSimRobot(SimRobot):
         super().__init__(tw, rng)
         self.safety, self.realtime = safety, realtime
 
-    def _move(self, q: np.ndarray) -> list[list[float]]:
+    def _move(self, q: np.ndarray, speed_scale: float | None = None) -> list[list[float]]:
         self.safety.check_joints(q)
-        return super()._move(q)
+        return super()._move(q, speed_scale)
 
 
 class SimTwinDriver(Driver):
@@ -39,11 +39,18 @@ class SimTwinDriver(Driver):
 
     def __init__(self, cfg: SimDriverConfig, safety: Safety):
         trials = load_config(TrialConfig, cfg.trials)
-        for key, value in (("trials", cfg.trials_per_bin), ("rounds", cfg.rounds), ("seed", cfg.seed)):
+        for key, value in (("trials", cfg.trials_per_bin), ("rounds", cfg.rounds)):
             if value is not None:
-                setattr(trials, key, value)
+                setattr(trials.protocol, key, value)
+        if cfg.seed is not None:
+            trials.seed = cfg.seed
         self.trials = validate_trials(trials)
         preflight(self.trials)
+        lo, hi = safety.cfg.rail_travel_m
+        travel = self.trials.rail.travel_m
+        if not (lo <= travel[0] and travel[1] <= hi):
+            raise ConfigError(f"{cfg.trials}: rail.travel_m {travel} goes beyond safety.rail_travel_m [{lo}, {hi}] of "
+                              "the bridge config; the server would refuse the cell's own rail")
         self.safety = safety
         self.tw = TrialWorld(self.trials)
         self.schedule = TrialSchedule(self.tw, lambda tw, rng: _GuardedSimRobot(tw, rng, safety, cfg.realtime))
@@ -66,7 +73,7 @@ class SimTwinDriver(Driver):
     def observe(self) -> Observation:
         return self.robot.observe()
 
-    def pick(self, point_base: np.ndarray, approach_height_m: float = 0.12) -> PickResult:
+    def pick(self, point_base: np.ndarray, approach_height_m: float) -> PickResult:
         return self.robot.pick(point_base, approach_height_m)  # the server has checked the point
 
     def place(self, basket: str) -> PlaceResult:
@@ -82,7 +89,8 @@ class SimTwinDriver(Driver):
     def tcp_base(self) -> np.ndarray | None:
         if self.episode is None:
             return None
-        return forward_kinematics(self.tw.arm.q, tcp=True)[:3, 3]
+        arm = self.tw.arm  # in the cell frame: the arm's own base rides the rail
+        return forward_kinematics(arm.q, tcp=True)[:3, 3] + arm.base_in_cell
 
     def state(self) -> dict:
         if self.episode is None:
@@ -98,12 +106,10 @@ class SimTwinDriver(Driver):
             return {"done": True}
         ep, (lo, hi) = self.episode, self.robot.workspace
         return {"done": False, "round": ep.round, "scene": ep.scene, "scene_type": ep.scene_type,
-                "bin": bin_label(self.trials.bins, ep.bin), "budget": ep.budget,
+                "bin": bin_label(self.trials.protocol.bins, ep.bin), "budget": ep.budget,
                 "workspace": [lo.tolist(), hi.tolist()], "categories": self.baskets,
-                "bins": self.trials.bins, "rounds": self.trials.rounds,
-                # The trial protocol's own loop settings, so a client runs exactly what run_sim.py runs.
-                "loop": {"strategy": self.trials.strategy, "k": self.trials.k,
-                         "approach_height_m": self.trials.arm.approach_height_m}}
+                # The trial protocol whole, so a client runs exactly what run_sim.py runs.
+                "protocol": to_dict(self.trials.protocol)}
 
     def outcome(self, report: dict) -> dict:
         """Count the attempt in its bin and have the world judge it (``TrialSchedule.judge``): ``report`` holds

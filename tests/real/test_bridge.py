@@ -15,6 +15,7 @@ import pytest
 import zmq
 
 from graspall.hal import StoppedError
+from graspall.protocol import TrialProtocol
 from real import protocol as P
 from real.client import BridgeClient, BridgeError, BridgeLost, BridgeRobot, BridgeTimeout
 from real.config import ClientConfig
@@ -22,11 +23,13 @@ from real.keys import client_keys
 
 from .twin_servers import HEARTBEAT_TIMEOUT_S, ROOT, TwinServer, client_folder
 
+APPROACH = TrialProtocol().approach_height_m  # the protocol's pre-grasp hover
+
 
 def surface_point(robot: BridgeRobot) -> np.ndarray:
-    """The middle of the scene's drop patch at the surface height (the workspace box starts 0.1 m below it)."""
+    """The middle of the served region at the surface height (the served box starts 0.04 m below it)."""
     lo, hi = robot.workspace
-    return np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2] + 0.1])
+    return np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2] + 0.04])
 
 
 def raw_socket(server: TwinServer, keys: Path | None = None) -> zmq.Socket:
@@ -125,7 +128,7 @@ def test_a_pick_outside_the_workspace_is_refused_and_the_arm_stays_still(twin):
         if robot.workspace is None:
             robot.next_scene()
         before = robot.state()["joints_rad"]
-        far = robot.pick(np.array([2.0, 0.0, 0.0]))
+        far = robot.pick(np.array([2.0, 0.0, 0.0]), APPROACH)
         assert not far.holding and "outside the workspace box" in far.reason
         high = robot.pick(surface_point(robot), approach_height_m=0.9)
         assert not high.holding and "approach height" in high.reason
@@ -145,7 +148,7 @@ def test_stop_preempts_a_motion(paced_twin):
         def pick():
             t0 = time.monotonic()
             try:
-                robot.pick(surface_point(robot))
+                robot.pick(surface_point(robot), APPROACH)
                 outcome["result"] = "finished"
             except StoppedError as exc:
                 outcome["result"] = str(exc)
@@ -174,12 +177,15 @@ import sys, numpy as np
 sys.path.insert(0, {root!r})
 from real.client import BridgeClient, BridgeRobot
 from real.config import ClientConfig
+from graspall.protocol import TrialProtocol
+
+APPROACH = TrialProtocol().approach_height_m  # the protocol's pre-grasp hover
 c = BridgeClient({endpoint!r}, {keys!r}, cfg=ClientConfig(heartbeat_s=0.1, motion_timeout_s=60))
 robot = BridgeRobot(c)
 robot.next_scene()
 lo, hi = robot.workspace
 print("picking", flush=True)
-robot.pick(np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2] + 0.1]))
+robot.pick(np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2] + 0.04]), APPROACH)
 """
 
 
@@ -221,7 +227,7 @@ def test_a_killed_server_fails_the_call_within_its_timeout_and_a_restart_is_pick
         killer.start()
         t0 = time.monotonic()
         with pytest.raises(BridgeLost, match="stopped answering heartbeats"):
-            robot.pick(surface_point(robot))
+            robot.pick(surface_point(robot), APPROACH)
         assert time.monotonic() - t0 < 0.5 + c.cfg.server_lost_s + 1.0  # far inside the 60 s motion timeout
         with pytest.raises(BridgeTimeout, match="no reply"):
             c.call("state")  # nobody there: a clear timeout, not a hang
@@ -253,7 +259,7 @@ def test_a_long_run_of_cycles_leaks_no_sockets_or_memory(twin):
 
         def cycle():
             robot.observe()
-            if robot.pick(surface_point(robot)).holding:
+            if robot.pick(surface_point(robot), APPROACH).holding:
                 robot.place("top")
             robot.home()
 

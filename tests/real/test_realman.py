@@ -13,6 +13,9 @@ from real.safety import Refused, Safety
 
 pytest.importorskip("Robotic_Arm")
 from Robotic_Arm.rm_robot_interface import Algo, rm_force_type_e, rm_robot_arm_model_e  # noqa: E402
+from graspall.protocol import TrialProtocol
+
+APPROACH = TrialProtocol().approach_height_m  # the protocol's pre-grasp hover
 
 ALGO = Algo(rm_robot_arm_model_e.RM_MODEL_RM_65_E, rm_force_type_e.RM_MODEL_RM_B_E)
 HOME = [0.0, 15.0, 85.0, 0.0, 80.0, 0.0]
@@ -51,6 +54,15 @@ class RecordingArm:
     def rm_movej(self, joint, v, r, connect, block):
         self.joint = list(joint)
         return self._do("movej", joint, v)
+
+    def rm_set_expand_pos(self, speed, pos, block):  # the rail, as the controller's extension axis
+        code = self._do("rail", speed, pos)
+        if code == 0:
+            self.expand_pos = pos
+        return code
+
+    def rm_get_expand_state(self):
+        return 0, {"pos": getattr(self, "expand_pos", 0)}
 
     def rm_set_gripper_release(self, speed, block, timeout):
         return self._do("release", speed)
@@ -92,7 +104,8 @@ def extrinsics(tmp_path):
 
 
 def make(extrinsics, arm=None, safety=None, **cfg):
-    rc = RealmanConfig(baskets={"top": [0.0, -0.35, 0.2], "sock": [0.0, 0.35, 0.2]}, **cfg)
+    # Tub floors behind the arm (cell frame); the fake arm's poses are the flange's (no tool frame).
+    rc = RealmanConfig(baskets={"top": [-0.3, -0.1, -0.3], "sock": [-0.3, 0.1, -0.3]}, **cfg)
     return RealmanDriver(rc, CameraConfig(extrinsics=extrinsics), Safety(safety or SafetyConfig()),
                          arm=arm or RecordingArm(), camera=StillCamera(), algo=ALGO)
 
@@ -104,7 +117,7 @@ def motions(arm):
 def test_a_pick_opens_approaches_descends_slowly_closes_and_lifts(extrinsics):
     arm = RecordingArm()
     d = make(extrinsics, arm, speed_percent=20, approach_speed_percent=5)
-    r = d.pick(np.array([0.35, 0.0, 0.05]), approach_height_m=0.12)
+    r = d.pick(np.array([0.35, 0.0, 0.05]), approach_height_m=APPROACH)
     assert r.holding and len(r.joint_path) == 3
     assert motions(arm) == ["release", "movej_p", "movel", "pick_on", "movel"]
     above, at, lift = arm.calls[1][1], arm.calls[2][1], arm.calls[4][1]
@@ -113,9 +126,45 @@ def test_a_pick_opens_approaches_descends_slowly_closes_and_lifts(extrinsics):
     assert lift[2] == pytest.approx(0.30) and above[3:] == pytest.approx([3.14159, 0, 0])
 
 
+def test_a_placement_carries_over_the_tub_and_lowers_the_garment_before_opening(extrinsics):
+    arm = RecordingArm()
+    d = make(extrinsics, arm, approach_speed_percent=5)
+    assert d.pick(np.array([0.35, 0.0, 0.05]), APPROACH).holding
+    n = len(arm.calls)
+    assert d.place("top").released
+    calls = arm.calls[n:]
+    assert [c[0] for c in calls] == ["movel", "movej_p", "movel", "release"]
+    over, down = calls[1][1], calls[2][1]
+    assert over[:3] == pytest.approx([-0.3, -0.1, -0.3 + 0.6])  # carry height over the tub floor
+    assert down[:3] == pytest.approx([-0.3, -0.1, -0.3 + 0.1]) and calls[2][2] == 5  # lowered slowly, then opened
+
+
+def test_with_a_rail_the_carriage_rides_to_the_point_and_the_arm_reaches_relative_to_it(extrinsics):
+    arm = RecordingArm()
+    rail = {"travel_m": [-1.0, 1.0], "units_per_m": 1000.0, "speed_percent": 15}
+    from real.config import RailDriverConfig
+    d = make(extrinsics, arm, rail=RailDriverConfig(**rail))
+    assert d.pick(np.array([0.35, 0.6, 0.05]), APPROACH).holding
+    assert arm.calls[0] == ("rail", 15, 600)  # the carriage first, then the arm
+    assert motions(arm)[1:] == ["release", "movej_p", "movel", "pick_on", "movel"]
+    assert arm.calls[2][1][:3] == pytest.approx([0.35, 0.0, 0.17])  # the arm's own frame rides with the carriage
+    assert d.tcp_base()[1] == pytest.approx(0.6, abs=1e-3)  # the cell frame: carriage + arm
+    n = len(arm.calls)
+    d.pick(np.array([0.35, 1.2, 0.05]), APPROACH)  # past the rail's end: the arm reaches 0.2 m sideways
+    assert arm.calls[n] == ("rail", 15, 1000) and arm.calls[n + 2][1][1] == pytest.approx(0.2)
+    cfg = BridgeConfig()
+    cfg.driver.realman.rail.travel_m = [-0.5, 0.5]
+    with pytest.raises(ConfigError, match="driver.realman.rail.units_per_m"):
+        validate(cfg)  # a rail without its controller units is refused, not guessed
+    cfg.driver.realman.rail.units_per_m = 1000.0
+    cfg.safety.rail_travel_m = [-0.2, 0.2]
+    with pytest.raises(ConfigError, match="safety.rail_travel_m"):
+        validate(cfg)
+
+
 def test_fingers_that_close_fully_hold_nothing(extrinsics):
     d = make(extrinsics, RecordingArm(gripper_mode=2))
-    r = d.pick(np.array([0.35, 0.0, 0.05]))
+    r = d.pick(np.array([0.35, 0.0, 0.05]), APPROACH)
     assert not r.holding and r.reason == "nothing between the fingers"
 
 
@@ -124,7 +173,7 @@ def test_a_controller_error_names_the_step_and_stops_the_sequence(extrinsics):
     arm.codes["movej_p"] = -2
     d = make(extrinsics, arm)
     with pytest.raises(RobotError, match="move above the grasp point: no reply from the controller"):
-        d.pick(np.array([0.35, 0.0, 0.05]))
+        d.pick(np.array([0.35, 0.0, 0.05]), APPROACH)
     assert motions(arm) == ["release", "movej_p"]  # never descended
 
 
@@ -134,7 +183,7 @@ def test_a_stop_during_a_move_is_a_stop_and_no_motion_follows_until_home(extrins
     arm.during["movej_p"] = d.stop  # the server's stop arriving while the blocking move runs
     arm.codes["movej_p"] = 1  # the controller cuts the move short
     with pytest.raises(StoppedError):
-        d.pick(np.array([0.35, 0.0, 0.05]))
+        d.pick(np.array([0.35, 0.0, 0.05]), APPROACH)
     n = len(arm.calls)
     with pytest.raises(StoppedError):
         d.place("top")
@@ -147,10 +196,10 @@ def test_joint_targets_beyond_the_safety_limits_are_refused_before_moving(extrin
     arm = RecordingArm()
     tight = SafetyConfig(joint_limits_deg=[178, 30, 135, 178, 128, 360])  # shoulder held within 30 degrees
     d = make(extrinsics, arm, safety=tight)
-    r = d.pick(np.array([0.35, 0.0, 0.05]))
+    r = d.pick(np.array([0.35, 0.0, 0.05]), APPROACH)
     assert not r.holding and "joint_2" in r.reason
     assert arm.calls == []
-    assert not d.pick(np.array([0.95, 0.0, 0.1])).holding  # beyond the reach: no IK solution, no motion
+    assert not d.pick(np.array([0.95, 0.0, 0.1]), APPROACH).holding  # beyond the reach: no IK solution, no motion
     assert arm.calls == []
 
 

@@ -62,11 +62,11 @@ def test_a_real_cell_asks_the_operator_about_every_held_garment(tmp_path):
         robot = BridgeRobot(client)
         robot.next_scene()
         cfg = load_bridge_config(server.config)
-        cfg.loop.attempts = 2
+        cfg.cell.attempts = 2
         asked: list[str] = []
         rows: list[dict] = []
         run_real.run_cell(robot, ModelSegmenter(DEFAULT_CHECKPOINT, class_names=robot.baskets), cfg, None, False,
-                          rows, {"bins": cfg.loop.bins, "rounds": 1}, prompt=lambda q: asked.append(q) or "y")
+                          rows, {"protocol": cfg.protocol}, prompt=lambda q: asked.append(q) or "y")
     finally:
         client.close()
         server.stop()

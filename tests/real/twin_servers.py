@@ -29,7 +29,7 @@ def free_port() -> int:
 
 def write_configs(folder: Path, port: int, realtime: bool) -> Path:
     trials = yaml.safe_load((ROOT / "configs/sim_trials.yaml").read_text())
-    trials.update(trials=1, rounds=1)
+    trials["protocol"].update(trials=1, rounds=1)
     (folder / "trials.yaml").write_text(yaml.safe_dump(trials))
     cfg = {"server": {"bind": f"tcp://127.0.0.1:{port}", "keys": str(folder / "server_keys"),
                       "heartbeat_timeout_s": HEARTBEAT_TIMEOUT_S, "log": str(folder / "server.log")},

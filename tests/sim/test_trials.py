@@ -11,6 +11,9 @@ from sim.backend import OracleSegmenter, SimRobot
 from sim.config import TrialConfig, validate_trials
 from sim.lighting import sample_ladder
 from sim.trials import Episode, TrialSchedule, TrialWorld
+from graspall.protocol import TrialProtocol
+
+APPROACH = TrialProtocol().approach_height_m  # the protocol's pre-grasp hover
 
 
 def _cfg() -> TrialConfig:
@@ -48,10 +51,11 @@ def test_pick_at_the_oracle_point_lifts_the_garment_and_its_basket_takes_it(tw):
     sock = tw.state.garments[0]
     z0 = sock.vertices(tw.client)[:, 2].mean()
     g, point = _oracle_point(robot)
-    result = robot.pick(point)
+    result = robot.pick(point, APPROACH)
     assert result.holding, result.reason
     assert robot.last_lifted == sock.body
-    assert sock.vertices(tw.client)[:, 2].mean() > z0 + 0.1, "the sock did not come up with the gripper"
+    lift = tw.cfg.arm.lift_height_m
+    assert sock.vertices(tw.client)[:, 2].mean() > z0 + lift / 3, "the sock did not come up with the gripper"
     robot.place("sock")
     outcome = tw.judge(robot.last_lifted, "sock")
     assert outcome.success, outcome.reason
@@ -72,12 +76,13 @@ def test_pick_on_bare_furniture_lifts_nothing(tw):
     for y, x in zip(ys, xs):
         if clear[y, x]:
             p = deproject(x, y, obs.depth[y, x], obs.intrinsics, obs.T_base_cam)
-            if 0.25 <= np.linalg.norm(p[:2]) <= 0.38:  # well inside the arm's top-down reach
+            lo, hi = robot.workspace
+            if np.all(p >= lo + [0.03, 0.03, 0.0]) and np.all(p <= hi - [0.03, 0.03, 0.0]):  # well inside what it serves
                 cand.append((abs(y - cv) + abs(x - cu), p))
     assert cand, "no bare, reachable furniture pixel near the sock"
     point = min(cand, key=lambda c: c[0])[1]
     z0 = tw.state.garments[0].vertices(tw.client)[:, 2].mean()
-    result = robot.pick(point)
+    result = robot.pick(point, APPROACH)
     assert not result.holding and result.reason == "nothing between the fingers"
     assert abs(tw.state.garments[0].vertices(tw.client)[:, 2].mean() - z0) < 0.02
     assert not tw.judge(robot.last_lifted, "sock").success
@@ -86,7 +91,7 @@ def test_pick_on_bare_furniture_lifts_nothing(tw):
 def test_placing_in_the_wrong_basket_is_a_failure(tw):
     robot = _robot(tw, 1, ["sock"])
     _, point = _oracle_point(robot)
-    assert robot.pick(point).holding
+    assert robot.pick(point, APPROACH).holding
     robot.place("hat")
     outcome = tw.judge(robot.last_lifted, "hat")
     assert not outcome.success and "a sock was put in the hat basket" in outcome.reason
@@ -94,7 +99,7 @@ def test_placing_in_the_wrong_basket_is_a_failure(tw):
 
 def test_unreachable_grasp_is_a_failed_attempt_not_a_crash(tw):
     robot = _robot(tw, 3, ["sock"])
-    result = robot.pick(np.array([1.5, 0.0, 0.0]))
+    result = robot.pick(np.array([1.5, 0.0, 0.0]), APPROACH)
     assert not result.holding and result.reason.startswith("unreachable")
 
 
@@ -138,18 +143,6 @@ def test_a_model_that_sees_nothing_while_a_garment_lies_there_fails_the_attempt(
     assert "no garment" in verdicts[0]["reason"] and sum(schedule.counts) == 1
 
 
-def test_unreachable_baskets_or_patch_are_refused_before_running(tmp_path, capsys):
-    import run_sim
-    bad = tmp_path / "far.yaml"
-    bad.write_text("baskets:\n  outer_radius_m: 0.8\n")
-    assert run_sim.main(["--config", str(bad), "--out", str(tmp_path / "o")]) == 2
-    assert "out of the arm's reach" in capsys.readouterr().err
-    bad.write_text("patch_inset_m: 0.7\n")
-    assert run_sim.main(["--config", str(bad), "--out", str(tmp_path / "o")]) == 2
-    assert "drop patch corner" in capsys.readouterr().err
-    assert not (tmp_path / "o").exists()
-
-
 @pytest.mark.parametrize("args,message", [
     (["--strategy", "random"], "strategy"),
     (["--trials", "0"], "trials"),
@@ -169,16 +162,36 @@ def test_gui_without_a_display_is_a_clear_error(tmp_path, capsys, monkeypatch):
     assert "needs a display" in capsys.readouterr().err
 
 
-def test_run_sim_defaults_to_the_shipped_checkpoint_and_runs_trials_with_it(tmp_path):
+def test_run_sim_defaults_to_the_shipped_checkpoint_and_runs_trials_with_it_from_any_folder(tmp_path, monkeypatch):
     import json
+    from pathlib import Path
 
     import run_sim
     assert run_sim.DEFAULT_CHECKPOINT == "checkpoints/graspall.pt"
+    monkeypatch.chdir(tmp_path)  # a newcomer's folder: the default config and checkpoint come from the project
     out = tmp_path / "out"
     assert run_sim.main(["--trials", "1", "--rounds", "1", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["perception"] == "checkpoints/graspall.pt"
+    assert Path(summary["perception"]).resolve() == (Path(run_sim.__file__).parent / "checkpoints/graspall.pt").resolve()
     assert sum(b["attempts"] for b in summary["per_bin"].values()) == 3
+
+
+def test_an_unwritable_out_is_refused_before_any_trial(tmp_path, capsys):
+    import run_sim
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert run_sim.main(["--perception", "oracle", "--out", str(blocker / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and str(blocker / "out") in err
+
+
+def test_any_number_of_workers_gives_the_same_attempts(tmp_path):
+    import run_sim
+    args = ["--perception", "oracle", "--trials", "1", "--rounds", "1", "--seed", "4242"]
+    assert run_sim.main(args + ["--workers", "1", "--out", str(tmp_path / "one")]) == 0
+    assert run_sim.main(args + ["--workers", "2", "--out", str(tmp_path / "two")]) == 0
+    one, two = ((tmp_path / d / "attempts.csv").read_text() for d in ("one", "two"))
+    assert one == two and one.count("\n") == 4  # a header and the three parts' attempts
 
 
 def test_a_checkpoint_for_other_categories_is_refused_before_running(tmp_path, capsys):

@@ -1,0 +1,65 @@
+"""The trial protocol: one typed, validated definition that run_sim, run_real, the sim twin and the benchmark share.
+
+The paper's protocol (Experimental Setup, "Metrics"): every garment category has its own
+basket; an attempt succeeds when the garment of the target category is placed in its
+category's basket; 15 attempts per luminance bin (0-40, 40-80, 80-120), 3 rounds. The
+loop's own settings (grasp strategy, candidate count, approach height, the exclusion
+around a failed point, the clearance from other garments) are part of it, so a trial
+run over the bridge is the same trial as one in the simulator: the sim twin sends this
+object whole and the client rebuilds it with ``protocol_from_dict``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from graspall.config import from_dict, require
+
+from graspall.grasp import STRATEGIES  # the paper's search and its geometric-centre baseline
+
+
+@dataclass
+class TrialProtocol:
+    bins: list[list[float]] = field(default_factory=lambda: [[0.0, 40.0], [40.0, 80.0], [80.0, 120.0]])  # luminance
+    trials: int = 15  # grasp attempts per luminance bin and round (the paper's 15)
+    rounds: int = 3
+    attempts_per_scene: int = 2  # a scene is re-observed and grasped until empty or this many attempts
+    strategy: str = "depth-optimal"
+    k: int = 50  # candidate pixels of the depth-optimal search
+    approach_height_m: float = 0.12  # pre-grasp hover above the grasp point
+    retry_exclusion_m: float = 0.05  # a failed pick's surroundings are not chosen again in that scene
+    clearance_m: float = 0.04  # depth-optimal candidates this far from other garments (ours; 0 = the paper's)
+
+
+def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtocol:
+    """Raise ``ConfigError`` naming the first impossible value; return ``p`` unchanged otherwise."""
+    require(p.trials > 0, f"{where}.trials", f"must be a positive count, got {p.trials}")
+    require(p.rounds > 0, f"{where}.rounds", f"must be a positive count, got {p.rounds}")
+    require(p.attempts_per_scene > 0, f"{where}.attempts_per_scene", f"must be a positive count, got {p.attempts_per_scene}")
+    require(p.k > 0, f"{where}.k", f"must be a positive count of candidate pixels, got {p.k}")
+    require(p.strategy in STRATEGIES, f"{where}.strategy", f"unknown strategy '{p.strategy}'; allowed: {list(STRATEGIES)}")
+    require(len(p.bins) > 0 and all(len(x) == 2 and 0 <= x[0] < x[1] <= 256 for x in p.bins), f"{where}.bins",
+            f"must be [low, high] luminance pairs within 0-256, got {p.bins}")
+    require(all(a[1] <= b[0] for a, b in zip(p.bins, p.bins[1:])), f"{where}.bins",
+            f"must be in rising order without overlap, got {p.bins}")
+    require(0.02 <= p.approach_height_m <= 0.3, f"{where}.approach_height_m",
+            f"must be in [0.02, 0.3] m, got {p.approach_height_m}")
+    require(0 <= p.retry_exclusion_m <= 0.3, f"{where}.retry_exclusion_m", f"must be in [0, 0.3] m, got {p.retry_exclusion_m}")
+    require(0 <= p.clearance_m <= 0.15, f"{where}.clearance_m", f"must be in [0, 0.15] m, got {p.clearance_m}")
+    return p
+
+
+def protocol_from_dict(data: dict, where: str = "protocol") -> TrialProtocol:
+    """A validated protocol from its plain form (a config section, or the sim twin's message)."""
+    return validate_protocol(from_dict(TrialProtocol, data, where), where)
+
+
+def bin_of(lum: float, bins: list[list[float]]) -> int | None:
+    """Index of the luminance bin holding ``lum``, or None outside every bin."""
+    for i, (lo, hi) in enumerate(bins):
+        if lo <= lum < hi:
+            return i
+    return None
+
+
+def bin_label(bins: list[list[float]], index: int) -> str:
+    return f"{bins[index][0]:g}-{bins[index][1]:g}"

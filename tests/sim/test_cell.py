@@ -1,0 +1,136 @@
+"""The sorting cell physically: a top lowered into its tub lands there, a pinch lifts only the garment it
+meets, the loop never chooses a point the arm does not serve, and a cell the arm cannot serve is refused."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from graspall.config import ConfigError
+from graspall.grasp import deproject, depth_optimal
+from graspall.loop import GraspLoop, base_points
+from graspall.protocol import TrialProtocol
+from sim.backend import OracleSegmenter
+from sim.config import TrialConfig, validate_trials
+from sim.trials import TrialWorld, preflight
+
+from .test_trials import _robot  # one scene-and-robot helper for the trial tests
+
+APPROACH = TrialProtocol().approach_height_m
+
+
+def _cfg(**pick_area) -> TrialConfig:
+    cfg = TrialConfig()
+    cfg.world.camera.size = 128
+    cfg.world.scene.settle_max_s = 1.0
+    for key, value in pick_area.items():
+        setattr(cfg.pick_area, key, value)
+    return validate_trials(cfg)
+
+
+@pytest.fixture(scope="module")
+def tw():
+    t = TrialWorld(_cfg())
+    yield t
+    t.close()
+
+
+def _to_cell(tw, points_world: np.ndarray) -> np.ndarray:
+    T = tw.arm.T_cell_world
+    return points_world @ T[:3, :3].T + T[:3, 3]
+
+
+@pytest.mark.parametrize("scene_type,seed", [("sofa", 11), ("bed", 12)])
+def test_a_top_lowered_into_its_tub_lands_there(tw, scene_type, seed):
+    robot = _robot(tw, seed, ["top"], scene_type)
+    obs = robot.observe()
+    loop = GraspLoop(robot, OracleSegmenter(robot), list(tw.cfg.world.scene.categories))
+    _, g = loop.plan(obs)
+    point = deproject(g.u, g.v, obs.depth[g.v, g.u], obs.intrinsics, obs.T_base_cam)
+    assert robot.pick(point, APPROACH).holding
+    top = tw.state.garments[0]
+    assert robot.place("top").released
+    outcome = tw.judge(robot.last_lifted, "top")
+    assert outcome.success and outcome.inside_fraction > 0.5, outcome.reason
+    assert tw.basket("top").inside(top.vertices(tw.client)).mean() > 0.5  # the judge's verdict, from the cloth
+
+
+def test_a_pinch_on_a_garment_lying_on_another_lifts_only_the_upper_one():
+    # A tiny drop patch stacks the second garment on the first.
+    t = TrialWorld(_cfg(drop_reach_m=[0.31, 0.32], drop_across_m=[-0.01, 0.01]))
+    try:
+        robot = _robot(t, 5, ["trousers", "top"], "sofa")
+        lower, upper = t.state.garments
+        lo_v, up_v = _to_cell(t, lower.vertices(t.client)), _to_cell(t, upper.vertices(t.client))
+        # A point of the upper garment with the lower one right beneath it, within the served region.
+        ws_lo, ws_hi = robot.workspace
+        served = np.all((up_v >= ws_lo) & (up_v <= ws_hi), axis=1)
+        def stacked(p: np.ndarray) -> bool:  # the lower garment right beneath, and nowhere higher around it
+            d = np.linalg.norm(lo_v[:, :2] - p[:2], axis=1)
+            return bool((d < 0.015).any() and (lo_v[d < 0.06, 2] < p[2] - 0.003).all())
+        near = np.array([stacked(p) for p in up_v])
+        candidates = np.nonzero(served & near)[0]
+        assert candidates.size, "the scene does not stack the top on the trousers"
+        point = up_v[candidates[np.argmax(up_v[candidates, 2])]]
+        z_lower = lower.vertices(t.client)[:, 2].copy()
+        result = robot.pick(point, APPROACH)
+        assert result.holding and robot.last_lifted == upper.body
+        assert set(t.arm.pinch.vertices) == {upper.body}, "only the garment the fingers met is held"
+        rose = lower.vertices(t.client)[:, 2] - z_lower
+        assert np.median(rose) < 0.02, "the garment underneath stayed where it lay"
+    finally:
+        t.close()
+
+
+def test_no_chosen_grasp_point_falls_outside_the_served_region(tw):
+    lo, hi = None, None
+    chosen = 0
+    for seed in range(6):
+        robot = _robot(tw, 100 + seed, ["trousers", "scarf"], ("sofa", "bed")[seed % 2])
+        lo, hi = robot.workspace
+        obs = robot.observe()
+        mask, g = GraspLoop(robot, OracleSegmenter(robot), list(tw.cfg.world.scene.categories)).plan(obs)
+        points = base_points(obs)
+        assert np.all((points[mask > 0] >= lo - 1e-6) & (points[mask > 0] <= hi + 1e-6)), "a kept pixel lies outside"
+        if g is not None:
+            p = deproject(g.u, g.v, obs.depth[g.v, g.u], obs.intrinsics, obs.T_base_cam)
+            assert np.all(p >= lo - 1e-6) and np.all(p <= hi + 1e-6)
+            chosen += 1
+    assert chosen >= 4
+
+
+def test_the_depth_optimal_point_keeps_clear_of_a_neighbouring_garment():
+    mask = np.zeros((40, 60), np.uint8)
+    depth = np.full((40, 60), 1.5, np.float32)
+    mask[5:35, 5:40] = 2
+    depth[5:35, 5:40] = 1.40
+    mask[5:35, 40:50] = 5  # a second garment right beside the first
+    depth[10:30, 36:40] = 1.30  # class 2's highest fold runs along that border
+    paper = depth_optimal(mask, depth, k=20)
+    ours = depth_optimal(mask, depth, k=20, clearance_px=6)
+    assert paper.u >= 36, "the paper's search takes the fold at the border"
+    assert ours.class_id == 2 and 40 - ours.u >= 6, "with clearance the point keeps 6 px from the neighbour"
+
+
+@pytest.mark.parametrize("yaml_text,message", [
+    ("pick_area:\n  reach_m: [0.2, 0.7]\n", "cannot pick"),
+    ("baskets:\n  row_offset_m: 0.8\n", "cannot lower"),
+    ("baskets:\n  gap_m: -0.05\n", "baskets.gap_m"),
+    ("rail:\n  travel_m: [-0.4, 0.4]\n", "rail.travel_m"),
+    ("pick_area:\n  drop_reach_m: [0.1, 0.3]\n", "pick_area.drop_reach_m"),
+    ("baskets:\n  row_offset_m: 0.25\n", "overlap the pedestal"),
+])
+def test_a_cell_the_arm_cannot_serve_is_refused_before_any_scene(tmp_path, capsys, yaml_text, message):
+    import run_sim
+    bad = tmp_path / "cell.yaml"
+    bad.write_text(yaml_text)
+    assert run_sim.main(["--config", str(bad), "--perception", "oracle", "--out", str(tmp_path / "o")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_default_cell_passes_its_preflight():
+    preflight(validate_trials(TrialConfig()))  # raises ConfigError naming the key otherwise
+    with pytest.raises(ConfigError, match="rail.centre_along_edge_m"):
+        cfg = TrialConfig()
+        cfg.rail.centre_along_edge_m = {"sofa": 0.0}
+        validate_trials(cfg)
