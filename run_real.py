@@ -121,10 +121,7 @@ def main(argv: list[str] | None = None, prompt: Callable[[str], str] = input) ->
     record = Path(args.record) if args.record else None
     try:
         for option, folder in [("--out", Path(args.out))] + ([("--record", record)] if record else []):
-            try:
-                check_writable(folder)  # before the first attempt: its results must have somewhere to go
-            except OSError as exc:
-                raise OSError(f"{option}: {exc}") from None
+            check_writable(folder, option)  # before the first attempt: its results must have somewhere to go
     except OSError as exc:
         client.close()
         print(f"error: {exc}", file=sys.stderr)

@@ -56,10 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         args.perception = "oracle" if args.perception == "oracle" else str(project_path(args.perception))
         record = Path(args.record) if args.record else None
         for option, folder in [("--out", Path(args.out))] + ([("--record", record)] if record else []):
-            try:
-                check_writable(folder)  # before any trial: a run's results must have somewhere to go
-            except OSError as exc:
-                raise OSError(f"{option}: {exc}") from None
+            check_writable(folder, option)  # before any trial: a run's results must have somewhere to go
     except (ConfigError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

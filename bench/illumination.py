@@ -132,10 +132,11 @@ def run_trial_job(job: dict) -> dict:
     from graspall.config import from_dict
     from sim.config import TrialConfig
     from sim.run import make_perception, run_trials
+    from sim.trials import schedule_parts
     t0 = time.time()
     tcfg = from_dict(TrialConfig, job["trials"])
     rows = run_trials(tcfg, quiet=True, perception=make_perception(job["checkpoint"], list(tcfg.world.scene.categories)),
-                      rounds=[job["round"]])
+                      parts=[p for p in schedule_parts(tcfg.protocol) if p[0] == job["round"]])
     result = {"method": job["method"], "round": job["round"], "fingerprint": job["fingerprint"],
               "wall_s": round(time.time() - t0, 1), "host": platform.node(), "rows": rows}
     Path(job["path"]).parent.mkdir(parents=True, exist_ok=True)

@@ -59,7 +59,7 @@ def split_of(seed: int, index: int, test_fraction: float) -> str:
     return "test" if u < test_fraction else "train"
 
 
-def check_writable(folder: Path) -> None:
+def check_writable(folder: Path, what: str = "") -> None:
     """Make ``folder`` and prove a file can be written there, before any work; ``OSError`` naming it otherwise."""
     folder = Path(folder)
     try:
@@ -68,7 +68,7 @@ def check_writable(folder: Path) -> None:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
-        raise OSError(f"cannot write into {folder}: {exc.strerror or exc}") from None
+        raise OSError(f"{what + ': ' if what else ''}cannot write into {folder}: {exc.strerror or exc}") from None
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

@@ -63,6 +63,17 @@ class PlaceResult:
     reason: str = ""
 
 
+def carriage_for(point_cell: np.ndarray, travel: tuple[float, float]) -> tuple[float, np.ndarray]:
+    """Where a rail's carriage stops for ``point_cell`` and the point relative to the arm's base there.
+
+    A cell with a rail (docs/cell.md) speaks the cell frame: the arm's base frame with the
+    carriage at 0, the rail along y. The carriage stops level with the point, within its
+    ``travel`` (m); past the rail's ends the arm reaches sideways. ``(0, 0)`` is a fixed base.
+    """
+    s = float(np.clip(point_cell[1], travel[0], travel[1]))
+    return s, np.asarray(point_cell, dtype=np.float64) - np.array([0.0, s, 0.0])
+
+
 class Robot(abc.ABC):
     """An arm with a gripper, an overhead RGB-D camera and named baskets."""
 

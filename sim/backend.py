@@ -12,12 +12,13 @@ from typing import Callable
 
 import numpy as np
 
-from graspall.hal import Observation, PickResult, PlaceResult, Robot, RobotError, StoppedError, UnknownBasketError
+from graspall.hal import Observation, PickResult, carriage_for, PlaceResult, Robot, RobotError, StoppedError, UnknownBasketError
 from graspall.imaging import GREY_WEIGHTS, depth_to_mm, mm_to_depth
 from sim.depth_sensor import apply_depth_noise
 from sim.lighting import IlluminationSetting, record, render_group
 from sim.config import ArmConfig, TrialConfig
-from sim.rm65b import GRASP_TILTS_DEG, UnreachableError, forward_kinematics, grasp_direction, solve_pointing
+from sim.rm65b import (GRASP_TILTS_DEG, UnreachableError, forward_kinematics, grasp_direction, solve_grasp,
+                       solve_pointing)
 from sim.robot import HOME_Q
 from sim.trials import TrialWorld
 
@@ -73,7 +74,7 @@ class SimRobot(Robot):
         arm = self.tw.arm
         self.last_lifted = None
         t0 = time.perf_counter()
-        s, local = self._carriage_for(np.asarray(point_base, dtype=np.float64))
+        s, local = carriage_for(np.asarray(point_base, dtype=np.float64), arm.rail_travel)
         plan = plan_pick(local, approach_height_m, self.tw.cfg.arm, arm.q)
         self.timing["planning_s"] += time.perf_counter() - t0
         if isinstance(plan, str):
@@ -99,7 +100,7 @@ class SimRobot(Robot):
         if arm.pinch.empty:
             return PlaceResult(False, basket, "nothing held")
         t0 = time.perf_counter()
-        s, local = self._carriage_for(self._to_cell(self.tw.basket(basket).centre))
+        s, local = carriage_for(arm.to_cell(self.tw.basket(basket).centre), arm.rail_travel)
         plan = plan_place(local, forward_kinematics(arm.q, tcp=True)[:2, 3], cfg, arm.q)
         self.timing["planning_s"] += time.perf_counter() - t0
         if isinstance(plan, str):
@@ -144,16 +145,6 @@ class SimRobot(Robot):
         from graspall.loop import base_points, workspace_mask
         truth, obs = self.oracle_mask(), self._last_obs
         return bool(((truth > 0) & workspace_mask(obs.depth, base_points(obs), self.workspace)).any())
-
-    def _to_cell(self, p_world: np.ndarray) -> np.ndarray:
-        return (self.tw.arm.T_cell_world @ np.append(p_world, 1.0))[:3]
-
-    def _carriage_for(self, point_cell: np.ndarray) -> tuple[float, np.ndarray]:
-        """The carriage position that puts ``point_cell`` straight ahead of (or behind) the arm, and the
-        point in the arm's base frame there; past the rail's ends the arm reaches sideways."""
-        lo, hi = self.tw.arm.rail_travel
-        s = float(np.clip(point_cell[1], lo, hi))
-        return s, point_cell - np.array([0.0, s, 0.0])
 
     def _rail(self, s: float) -> None:
         physics = self._step if not self.tw.arm.pinch.empty else self._check_running
@@ -209,19 +200,6 @@ class SimRobot(Robot):
 PLACE_TILTS_DEG = (0.0, 20.0, 35.0, 50.0, 65.0, 80.0, 90.0)  # lowering: top-down first, else leaning outward
 
 
-def _solve_leaning(point: np.ndarray, tilts: tuple[float, ...], seed: np.ndarray) -> np.ndarray:
-    """Joints for the TCP at ``point`` (arm base frame) with the gripper as nearly along the first tilt as reaches."""
-    reason = ""
-    for tilt in tilts:
-        try:
-            return solve_pointing(point, grasp_direction(point, tilt), seed).q
-        except UnreachableError as exc:
-            reason = str(exc)
-            if "beyond the arm's reach" in reason:
-                break
-    raise UnreachableError(reason)
-
-
 def plan_pick(point: np.ndarray, approach_height_m: float, a: ArmConfig,
               q_seed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | str:
     """Pre-grasp, grasp and lift joints (arm base frame) for the most nearly top-down axis that reaches all
@@ -257,8 +235,7 @@ def plan_place(tub_floor: np.ndarray, heading: np.ndarray, cfg: TrialConfig,
     d = np.asarray(heading, dtype=np.float64)[:2]
     d = d / max(np.linalg.norm(d), 1e-9)
     try:
-        carry_here = _solve_leaning(np.array([*(a.carry_radius_m * d), a.carry_height_m]), (90.0, 80.0, 65.0, 50.0),
-                                    q_seed)
+        carry_here = solve_grasp(np.array([*(a.carry_radius_m * d), a.carry_height_m]), q_seed, (90.0, 80.0, 65.0, 50.0))[0].q
         over, *lowering = _lowering_path(tuple(np.round(tub_floor, 6)), a.carry_height_m, b.release_above_floor_m,
                                          b.lay_m)
     except UnreachableError as exc:
@@ -283,7 +260,7 @@ def _lowering_path(tub_floor: tuple[float, float, float], carry_height_m: float,
     path, seed = [], HOME_Q
     for i, z in enumerate(heights):
         xy = floor[:2] + inward * lay_m * (i / (len(heights) - 1) - 0.5)
-        seed = _solve_leaning(np.array([*xy, z]), PLACE_TILTS_DEG if i else tuple(reversed(PLACE_TILTS_DEG)), seed)
+        seed = solve_grasp(np.array([*xy, z]), seed, PLACE_TILTS_DEG if i else tuple(reversed(PLACE_TILTS_DEG)))[0].q
         path.append(seed)
     return path
 

@@ -199,10 +199,12 @@ def grasp_direction(point: np.ndarray, tilt_deg: float) -> np.ndarray:
     return np.cos(t) * np.array([0.0, 0.0, -1.0]) + np.sin(t) * radial
 
 
-def solve_grasp(point: np.ndarray, q_seed: np.ndarray) -> tuple[IKSolution, np.ndarray]:
-    """The most nearly top-down reachable grasp at ``point``; returns the joints and the gripper axis."""
+def solve_grasp(point: np.ndarray, q_seed: np.ndarray,
+                tilts: tuple[float, ...] = GRASP_TILTS_DEG) -> tuple[IKSolution, np.ndarray]:
+    """The first of ``tilts`` (degrees from top-down, + leaning away from the base) that reaches ``point``;
+    returns the joints and the gripper axis."""
     reasons = []
-    for tilt in GRASP_TILTS_DEG:
+    for tilt in tilts:
         d = grasp_direction(point, tilt)
         try:
             return solve_pointing(point, d, q_seed), d
@@ -210,7 +212,7 @@ def solve_grasp(point: np.ndarray, q_seed: np.ndarray) -> tuple[IKSolution, np.n
             reasons.append(str(exc))
             if "beyond the arm's reach" in str(exc):
                 break
-    raise UnreachableError(f"no grasp within {GRASP_TILTS_DEG[-1]:.0f} degrees of top-down reaches "
+    raise UnreachableError(f"no grasp within {max(abs(t) for t in tilts):.0f} degrees of top-down reaches "
                            f"{np.round(point, 3).tolist()} m: {reasons[-1]}")
 
 

@@ -93,6 +93,11 @@ class SimArm:
         T[:3, 3] += self.T_world_cell[:3, 1] * self.rail_s
         return T
 
+    def to_cell(self, points_world: np.ndarray) -> np.ndarray:
+        """World points (..., 3) in the cell frame."""
+        T = self.T_cell_world
+        return np.asarray(points_world, dtype=np.float64) @ T[:3, :3].T + T[:3, 3]
+
     @property
     def base_in_cell(self) -> np.ndarray:
         """(3,) the arm base's origin in the cell frame."""

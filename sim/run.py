@@ -34,15 +34,12 @@ def make_perception(spec: str, categories: list[str]):
 
 
 def run_trials(cfg: TrialConfig, record: Path | None = None, gui: bool = False, quiet: bool = False,
-               perception=None, rounds: list[int] | None = None, parts: list[tuple[int, int]] | None = None) -> list[dict]:
-    """The trials of every (round, bin) part in this process (or only ``parts``, or every part of ``rounds``);
-    one row per attempt. ``perception`` is a ``(robot) -> segmenter`` (default: oracle)."""
+               perception=None, parts: list[tuple[int, int]] | None = None) -> list[dict]:
+    """The trials of every (round, bin) part in this process (or only ``parts``); one row per attempt.
+    ``perception`` is a ``(robot) -> segmenter`` (default: oracle)."""
     from sim.backend import OracleSegmenter, SimRobot
     from sim.trials import TrialSchedule, TrialWorld
     perception = perception or OracleSegmenter
-    from sim.trials import schedule_parts
-    if rounds is not None:
-        parts = [p for p in schedule_parts(cfg.protocol) if p[0] in rounds]
     tw = TrialWorld(cfg, gui=gui)
     schedule = TrialSchedule(tw, SimRobot, parts)
     categories = list(cfg.world.scene.categories)

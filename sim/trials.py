@@ -56,13 +56,9 @@ class TrialWorld:
     def close(self) -> None:
         self.world.close()
 
-    def cell_frame(self, layout: SceneLayout) -> np.ndarray:
-        """(4, 4) world pose of the cell frame for ``layout``: x into the furniture, y along the rail."""
-        return cell_frame(self.cfg, layout)
-
     def _reachable_patch(self, layout: SceneLayout) -> SceneLayout:
         """The layout with its drop region moved to the cell's drop patch (where an operator lays garments)."""
-        T = self.cell_frame(layout)
+        T = cell_frame(self.cfg, layout)
         p, shift = self.cfg.pick_area, self.cfg.rail.centre_along_edge_m[layout.scene_type]
         centre = T @ np.array([np.mean(p.drop_reach_m), np.mean(p.drop_across_m) - shift, 0.0, 1.0])
         half = np.array([np.ptp(p.drop_reach_m), np.ptp(p.drop_across_m)]) / 2  # x of the patch runs inward
@@ -75,7 +71,7 @@ class TrialWorld:
         """Settle a new scene on the reachable patch, then stand the arm and the baskets beside it."""
         self.state = self.world.build_scene(rng, scene_type, categories, surface_override=self._reachable_patch)
         self.placed = set()
-        T = self.cell_frame(self.state.layout)
+        T = cell_frame(self.cfg, self.state.layout)
         yaw = float(np.arctan2(T[1, 0], T[0, 0]))
         c, r = self.client, self.cfg.rail
         self.arm = SimArm(c, self.world.workdir, T[:3, 3], yaw, self.cfg.arm.speed_scale, tuple(r.travel_m), r.speed_mps)

@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from graspall.hal import Observation, PickResult, PlaceResult, RobotError, StoppedError, UnknownBasketError
+from graspall.hal import (Observation, PickResult, PlaceResult, RobotError, StoppedError, UnknownBasketError,
+                          carriage_for)
 from real.config import CameraConfig, RealmanConfig
 from real.drivers import Driver
 from real.safety import Refused, Safety
@@ -109,7 +110,7 @@ class RealmanDriver(Driver):
 
     def pick(self, point_base: np.ndarray, approach_height_m: float) -> PickResult:
         self._check_running()
-        s, p = self._carriage_for(np.asarray(point_base, dtype=float))
+        s, p = carriage_for(np.asarray(point_base, dtype=float), tuple(self.cfg.rail.travel_m))
         poses = {"above": self._pose(p + [0, 0, approach_height_m]), "at": self._pose(p - [0, 0, self.cfg.grasp_depth_m]),
                  "lift": self._pose(p + [0, 0, self.cfg.lift_height_m])}
         try:
@@ -133,7 +134,7 @@ class RealmanDriver(Driver):
             raise UnknownBasketError(f"no basket named '{basket}'; this cell has {self.baskets}")
         self._check_running()
         c = self.cfg
-        s, floor = self._carriage_for(self._baskets[basket])
+        s, floor = carriage_for(self._baskets[basket], tuple(self.cfg.rail.travel_m))
         over = self._pose(floor + [0, 0, c.carry_height_m])
         down = self._pose(floor + [0, 0, c.release_above_floor_m])
         try:
@@ -192,12 +193,6 @@ class RealmanDriver(Driver):
         if code != 0:
             raise RobotError(f"rail state: {describe(code)}")
         return float(s["pos"]) / self.cfg.rail.units_per_m
-
-    def _carriage_for(self, point_cell: np.ndarray) -> tuple[float, np.ndarray]:
-        """The carriage position that puts ``point_cell`` in front of the arm, and the point relative to it."""
-        lo, hi = self.cfg.rail.travel_m
-        s = float(np.clip(point_cell[1], lo, hi))
-        return s, np.asarray(point_cell, dtype=float) - [0.0, s, 0.0]
 
     def _rail(self, s: float) -> None:
         """Drive the carriage to ``s`` metres (blocking), within the rail's and the safety's travel."""

@@ -13,30 +13,16 @@ from sim.backend import OracleSegmenter
 from sim.config import TrialConfig, validate_trials
 from sim.trials import TrialWorld, preflight
 
-from .test_trials import _robot  # one scene-and-robot helper for the trial tests
+from .test_trials import _cfg, _robot  # one small trial world and scene helper for the trial tests
 
 APPROACH = TrialProtocol().approach_height_m
 
 
-def _cfg(**pick_area) -> TrialConfig:
-    cfg = TrialConfig()
-    cfg.world.camera.size = 128
-    cfg.world.scene.settle_max_s = 1.0
-    for key, value in pick_area.items():
-        setattr(cfg.pick_area, key, value)
-    return validate_trials(cfg)
-
-
 @pytest.fixture(scope="module")
 def tw():
-    t = TrialWorld(_cfg())
+    t = TrialWorld(_cfg(flat=False))
     yield t
     t.close()
-
-
-def _to_cell(tw, points_world: np.ndarray) -> np.ndarray:
-    T = tw.arm.T_cell_world
-    return points_world @ T[:3, :3].T + T[:3, 3]
 
 
 @pytest.mark.parametrize("scene_type,seed", [("sofa", 11), ("bed", 12)])
@@ -56,11 +42,11 @@ def test_a_top_lowered_into_its_tub_lands_there(tw, scene_type, seed):
 
 def test_a_pinch_on_a_garment_lying_on_another_lifts_only_the_upper_one():
     # A tiny drop patch stacks the second garment on the first.
-    t = TrialWorld(_cfg(drop_reach_m=[0.31, 0.32], drop_across_m=[-0.01, 0.01]))
+    t = TrialWorld(_cfg(flat=False, drop_reach_m=[0.31, 0.32], drop_across_m=[-0.01, 0.01]))
     try:
         robot = _robot(t, 5, ["trousers", "top"], "sofa")
         lower, upper = t.state.garments
-        lo_v, up_v = _to_cell(t, lower.vertices(t.client)), _to_cell(t, upper.vertices(t.client))
+        lo_v, up_v = t.arm.to_cell(lower.vertices(t.client)), t.arm.to_cell(upper.vertices(t.client))
         # A point of the upper garment with the lower one right beneath it, within the served region.
         ws_lo, ws_hi = robot.workspace
         served = np.all((up_v >= ws_lo) & (up_v <= ws_hi), axis=1)

@@ -16,12 +16,16 @@ from graspall.protocol import TrialProtocol
 APPROACH = TrialProtocol().approach_height_m  # the protocol's pre-grasp hover
 
 
-def _cfg() -> TrialConfig:
+def _cfg(flat: bool = True, **pick_area) -> TrialConfig:
+    """A small trial world; ``flat`` garments land unfolded and barely tilted, ``pick_area`` overrides its keys."""
     cfg = TrialConfig()
     cfg.world.camera.size = 128
     cfg.world.scene.settle_max_s = 1.0
-    cfg.world.scene.fold_probability = 0.0
-    cfg.world.scene.max_tilt_deg = 10.0
+    if flat:
+        cfg.world.scene.fold_probability = 0.0
+        cfg.world.scene.max_tilt_deg = 10.0
+    for key, value in pick_area.items():
+        setattr(cfg.pick_area, key, value)
     return validate_trials(cfg)
 
 
