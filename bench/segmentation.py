@@ -1,10 +1,12 @@
 """GraspALL against the baselines (and any ablations present) on one dataset split, in the paper's Table 1 layout.
 
-``python -m bench.segmentation --data data/migg`` evaluates every checkpoint it finds
+``python -m bench.segmentation`` (default: the cell's test set, ``data/cell_test``, every scene of it)
+evaluates every checkpoint it finds
 (``checkpoints/graspall.pt`` (shipped), ``checkpoints/graspall_paper.pt`` (the paper's model as written),
 ``checkpoints/baselines/*.pt``, ``runs/ablation_*/model.pt``;
 or ``--checkpoint NAME=PATH`` repeated) with ``graspall.evaluate``, prints the Markdown
-table, and saves bench/results/segmentation.json and docs/img/miou_vs_luminance.png.
+table (each mIoU with its 95% interval from resampling scenes), and saves
+bench/results/segmentation.json and docs/img/miou_vs_luminance.png.
 """
 from __future__ import annotations
 
@@ -24,14 +26,21 @@ def default_checkpoints() -> dict[str, Path]:
     return {k: v for k, v in found.items() if v.is_file()}
 
 
+def _with_interval(value: float | None, ci: list[float] | None) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.1f}" if ci is None else f"{value:.1f} ({ci[0]:.1f}-{ci[1]:.1f})"
+
+
 def table(results: dict[str, dict]) -> str:
     bins = list(next(iter(results.values()))["miou_by_luminance"])
     lines = ["| method | params | GFLOPs | ms / frame | " + " | ".join(f"mIoU {b}" for b in bins) + " | mIoU all |",
              "|---" * (len(bins) + 5) + "|"]
     for name, r in results.items():
-        cells = ["-" if r["miou_by_luminance"][b] is None else f"{r['miou_by_luminance'][b]:.1f}" for b in bins]
+        cis = r.get("miou_by_luminance_ci95", {})
+        cells = [_with_interval(r["miou_by_luminance"][b], cis.get(b)) for b in bins]
         lines.append(f"| {name} | {r['parameters'] / 1e6:.2f} M | {r['flops'] / 1e9:.2f} | {r['cpu']['median_ms']:.1f} | "
-                     + " | ".join(cells) + f" | {r['miou']:.1f} |")
+                     + " | ".join(cells) + f" | {_with_interval(r['miou'], r.get('miou_ci95'))} |")
     cats = [c for c in next(iter(results.values()))["iou_by_category"]]
     lines += ["", "| method | " + " | ".join(cats) + " |", "|---" * (len(cats) + 1) + "|"]
     for name, r in results.items():
@@ -67,8 +76,9 @@ def plot(results: dict[str, dict], path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.segmentation", description=__doc__.splitlines()[0])
-    ap.add_argument("--data", default="data/migg")
-    ap.add_argument("--split", default="test")
+    ap.add_argument("--data", default="data/cell_test", help="dataset folder (default: the cell's test set, seed 2)")
+    ap.add_argument("--split", default="all", help="split of --data (default: all; the cell's test set is one folder)")
+    ap.add_argument("--no-corruptions", action="store_true", help="skip the corruption robustness runs")
     ap.add_argument("--checkpoint", action="append", metavar="NAME=PATH", help="evaluate these instead of the defaults")
     ap.add_argument("--fps-runs", type=int, default=100)
     ap.add_argument("--out", default="bench/results/segmentation.json")
@@ -77,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     checkpoints = (dict(c.split("=", 1) for c in args.checkpoint) if args.checkpoint else default_checkpoints())
     if not checkpoints:
         ap.error("no checkpoints found; train them first (README, 'The model')")
-    results = {name: evaluate(path, args.data, args.split, fps_runs=args.fps_runs)[0] for name, path in checkpoints.items()}
+    results = {name: evaluate(path, args.data, args.split, not args.no_corruptions, fps_runs=args.fps_runs)[0]
+               for name, path in checkpoints.items()}
     print(table(results))
     plot(results, Path(args.plot))
     report({"benchmark": "segmentation", "data": args.data, "split": args.split, "results": results}, args.out)

@@ -61,5 +61,6 @@ protocol:                        # a real cell's trial protocol (graspall/protoc
   approach_height_m: 0.12
   retry_exclusion_m: 0.05
   clearance_m: 0.04
+  decision_radius_m: 0.06
 cell:
   attempts: 10                   # attempts on a real cell per run (run_real.py --attempts)

@@ -11,6 +11,7 @@ protocol:                # graspall/protocol.py: the same object run_real.py and
   approach_height_m: 0.12
   retry_exclusion_m: 0.05
   clearance_m: 0.04      # depth-optimal candidates this far from other garments (0 = the paper's search)
+  decision_radius_m: 0.06 # the basket: majority class of the grasped garment within this radius of the point
 seed: 10000
 settle_after_place_s: 0.6
 rail:
@@ -47,5 +48,7 @@ world:
     garments_min: 1
     garments_max: 2
     fold_probability: 0.9
-  camera:
-    size: 256
+  camera:                # a RealSense D455-class colour camera: the central 65 x 65 deg square of its
+    size: 256            # 90 x 65 deg view, mounted 1.6 m above the floor (1.0-1.2 m over the seat or
+    fov_deg: 65.0        # mattress) over the pick area's middle: a 1.3-1.5 m square, ~5.5 mm per pixel
+    height_m: 1.6

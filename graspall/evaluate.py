@@ -54,6 +54,21 @@ def miou(conf: np.ndarray) -> float:
     return float(np.nanmean(ious)) if np.isfinite(ious).any() else float("nan")
 
 
+def scene_interval(per_scene: np.ndarray, resamples: int = 1000, seed: int = 0) -> list[float] | None:
+    """95% interval of the mIoU (%) from resampling scenes with replacement; ``per_scene`` is (S, K, K).
+
+    Scenes, not images, are the unit: a scene's illuminations share its garments, so resampling
+    images would count one scene's luck eight times. None when no scene has pixels."""
+    per_scene = per_scene[per_scene.reshape(len(per_scene), -1).sum(axis=1) > 0]
+    if len(per_scene) == 0:
+        return None
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(per_scene), size=(resamples, len(per_scene)))
+    scores = [miou(per_scene[p].sum(axis=0)) for p in picks]
+    lo, hi = np.percentile(scores, [2.5, 97.5])
+    return [round(100 * float(lo), 2), round(100 * float(hi), 2)]
+
+
 def bin_name(lo: float, hi: float) -> str:
     return f">{lo:g}" if hi >= 256 else f"{lo:g}-{hi:g}"
 
@@ -128,15 +143,20 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
                                 cfg.train.depth_enhance)
         return logits.argmax(1).numpy().astype(np.uint8)
 
+    scene_total, scene_bins = [], []  # per scene: its confusion, overall and in each bin (for the intervals)
     for gi, group in enumerate(ds.groups()):
         preds = run(group.rgb, [group.depth] * len(group.rgb))
+        scene_total.append(np.zeros((k, k), np.int64))
+        scene_bins.append({name: np.zeros((k, k), np.int64) for name in per_bin})
         for lum, pred in zip(group.luminance, preds):
             c = confusion(pred, group.semantic, k)
             total += c
+            scene_total[-1] += c
             n_images += 1
             for b in bins:
                 if b[0] <= lum < b[1]:
                     per_bin[bin_name(*b)] += c
+                    scene_bins[-1][bin_name(*b)] += c
                     images_in_bin[bin_name(*b)] += 1
         if figure is None and len(np.unique(group.semantic)) >= 3:
             figure = {"rgb": group.rgb, "semantic": group.semantic, "pred": preds, "luminance": group.luminance,
@@ -159,6 +179,8 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
         "data": str(data), "split": split, "images": n_images, "scenes": len(ds.scenes),
         "miou": round(100 * miou(total), 2),
         "miou_by_luminance": {name: (round(100 * miou(c), 2) if c.sum() else None) for name, c in per_bin.items()},
+        "miou_ci95": scene_interval(np.stack(scene_total)),
+        "miou_by_luminance_ci95": {name: scene_interval(np.stack([s[name] for s in scene_bins])) for name in per_bin},
         "images_by_luminance": images_in_bin,
         "iou_by_category": {n: (None if np.isnan(v) else round(100 * float(v), 2)) for n, v in zip(names, ious)},
         "iou_by_luminance_and_category": {
@@ -174,6 +196,10 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     return result, {"figure": figure, "model": model, "names": names}
 
 
+def _interval(ci: list[float] | None) -> str:
+    return "-" if ci is None else f"{ci[0]:.1f}-{ci[1]:.1f}"
+
+
 def markdown(result: dict) -> str:
     bins = list(result["miou_by_luminance"])
     lines = [f"# {result['architecture']} ({Path(result['checkpoint']).name}, step {result['step']}) on "
@@ -181,6 +207,8 @@ def markdown(result: dict) -> str:
              "| luminance | " + " | ".join(bins) + " | all |", "|---" * (len(bins) + 2) + "|",
              "| mIoU (%) | " + " | ".join("-" if result["miou_by_luminance"][b] is None else f"{result['miou_by_luminance'][b]:.1f}"
                                           for b in bins) + f" | {result['miou']:.1f} |",
+             "| 95% interval (scenes resampled) | " + " | ".join(_interval(result.get("miou_by_luminance_ci95", {}).get(b))
+                                                              for b in bins) + f" | {_interval(result.get('miou_ci95'))} |",
              "| images | " + " | ".join(str(result["images_by_luminance"][b]) for b in bins) + f" | {result['images']} |", "",
              "| category | " + " | ".join(result["iou_by_category"]) + " |", "|---" * (len(result["iou_by_category"]) + 1) + "|",
              "| IoU (%) | " + " | ".join("-" if v is None else f"{v:.1f}" for v in result["iou_by_category"].values()) + " |", "",

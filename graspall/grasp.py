@@ -3,8 +3,9 @@
 ``depth_optimal`` is the paper's search: the class with the largest area; the k pixels of
 it nearest the camera; of those, the one nearest the centre of the class region's
 minimum-area rectangle. ``geometric_centre`` is the baseline it improves on: the centre
-of that rectangle itself, wherever it falls. ``deproject`` turns the chosen pixel into
-a 3-D point in the arm's base frame.
+of that rectangle itself, wherever it falls. ``instance_class`` decides the basket from
+the garment under the chosen pixel (ours; the paper uses the largest class). ``deproject``
+turns the chosen pixel into a 3-D point in the arm's base frame.
 """
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ class NoGraspError(ValueError):
 class GraspPixel:
     u: int  # column
     v: int  # row
-    class_id: int  # the chosen class c* (the basket to use)
+    class_id: int  # the chosen class c*, the region the point was searched in
     region_px: int  # |Omega_c*|
     centre: tuple[float, float]  # (u, v) of the minimum-area rectangle's centre
 
@@ -95,6 +96,28 @@ def choose(strategy: str, mask: np.ndarray, depth: np.ndarray, k: int = 50, clea
     if strategy == "centre":
         return geometric_centre(mask, depth)
     raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")
+
+
+def instance_class(mask: np.ndarray, u: int, v: int, radius_px: float = 0.0) -> int | None:
+    """The class of the garment under pixel (u, v): the majority class over its pixels, or None off garments.
+
+    The garment is the connected region of garment pixels (any class) that holds the pixel: the
+    cloth the jaw closes on. Its class is voted over its pixels within ``radius_px`` of (u, v)
+    (0: all of them), so a garment the model labels partly wrong still goes to the basket most
+    of it says, a garment elsewhere in the frame (the paper's largest class) has no say, and a
+    neighbour touching this one outvotes it only near their border.
+    """
+    garment = (mask > 0) & (mask != 255)
+    if not garment[v, u]:
+        return None
+    _, labels = cv2.connectedComponents(garment.astype(np.uint8), connectivity=8)
+    voters = labels == labels[v, u]
+    if radius_px > 0:
+        rows, cols = np.ogrid[:mask.shape[0], :mask.shape[1]]
+        voters &= (cols - u) ** 2 + (rows - v) ** 2 <= radius_px ** 2
+    counts = np.bincount(mask[voters].ravel())
+    counts[0] = 0
+    return int(np.argmax(counts))  # ties go to the lower class id, deterministically
 
 
 def deproject(u: float, v: float, depth_m: float, intrinsics: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:

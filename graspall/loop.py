@@ -7,12 +7,12 @@ not judge success: the world (sim) or an operator (real) does, through ``on_atte
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Protocol
 
 import numpy as np
 
-from graspall.grasp import GraspPixel, NoGraspError, choose, deproject
+from graspall.grasp import GraspPixel, NoGraspError, choose, deproject, instance_class
 from graspall.hal import Observation, Robot
 from graspall.imaging import luminance
 from graspall.protocol import TrialProtocol, validate_protocol
@@ -31,7 +31,7 @@ class Attempt:
     """One grasp attempt as the loop saw it."""
     index: int
     luminance: float  # of the observed frame
-    class_id: int | None = None  # predicted class of the chosen region
+    class_id: int | None = None  # predicted class of the garment under the grasp pixel (its basket)
     basket: str | None = None
     pixel: tuple[int, int] | None = None  # (u, v)
     point_base: list[float] | None = None  # metres, arm base frame
@@ -83,8 +83,14 @@ class GraspLoop:
         self._failed_points: list[np.ndarray] = []
 
     def plan(self, obs: Observation) -> tuple[np.ndarray, GraspPixel | None]:
-        """The segmentation cut to the workspace (minus failed points), and the grasp it gives, if any."""
-        mask = self.segmenter.segment(obs)
+        """The segmentation cut to the workspace (minus failed points), and the grasp it gives, if any.
+
+        The grasp's ``class_id`` is the category of the garment under its pixel (``instance_class``
+        within ``protocol.decision_radius_m``, over the whole segmentation, where the garment may run
+        beyond the workspace), or the searched region's class where the pixel is off every garment
+        (the centre strategy's can be).
+        """
+        seen = mask = self.segmenter.segment(obs)
         if mask.shape != obs.depth.shape:
             raise ValueError(f"segmenter returned a {mask.shape} mask for a {obs.depth.shape} frame")
         points = base_points(obs)
@@ -98,9 +104,13 @@ class GraspLoop:
         clearance_px = (pr.clearance_m * obs.intrinsics[0, 0] / float(np.median(obs.depth[garment]))
                         if garment.any() and pr.clearance_m > 0 else 0.0)
         try:
-            return mask, choose(pr.strategy, mask, obs.depth, pr.k, clearance_px)
+            g = choose(pr.strategy, mask, obs.depth, pr.k, clearance_px)
         except NoGraspError:
             return mask, None
+        depth = float(obs.depth[g.v, g.u])
+        radius_px = pr.decision_radius_m * obs.intrinsics[0, 0] / depth if depth > 0 else 0.0
+        held = instance_class(seen, g.u, g.v, radius_px)
+        return mask, g if held is None else replace(g, class_id=held)
 
     def attempt(self, index: int = 0) -> Attempt:
         """One attempt. When the segmentation shows nothing to grasp, the attempt has no basket and

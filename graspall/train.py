@@ -91,12 +91,35 @@ class CsvLog:
             w.writerow(row)
 
 
+@torch.no_grad()
+def validation_miou(model: torch.nn.Module, val: GroupArrays, batch: int = 32) -> float:
+    """mIoU (%) over every image of ``val`` at the network's input size (the learning curve's measure;
+    graspall.evaluate scores at frame size). Leaves the model in the mode it found it in."""
+    from graspall.evaluate import confusion, miou
+    from graspall.model.inputs import to_tensors
+    was_training = model.training
+    model.eval()
+    k = int(model.ce_weight.numel())  # background + categories
+    total = np.zeros((k, k), np.int64)
+    pairs = [(s, l) for s in range(len(val)) for l in range(val.rgb.shape[1])]
+    for i in range(0, len(pairs), batch):
+        s, l = map(np.array, zip(*pairs[i:i + batch]))
+        rgb, depth = to_tensors(val.rgb[s, l], val.depth[s])
+        pred = model(rgb, depth).argmax(1).numpy()
+        for p, label in zip(pred, val.semantic[s]):
+            total += confusion(p, label, k)
+    model.train(was_training)
+    return 100 * miou(total)
+
+
 def train(cfg: ExperimentConfig, data: GroupArrays, out: Path, progress: bool = True,
-          stop_after: int | None = None) -> Path | None:
+          stop_after: int | None = None, val: GroupArrays | None = None) -> Path | None:
     """Run (or resume) training; returns the path of the final ``model.pt``.
 
     ``stop_after`` ends this call after that many steps with a resumable ``last.pt`` (time-sliced
-    training on a shared machine) and returns None; the next call carries on exactly.
+    training on a shared machine) and returns None; the next call carries on exactly. ``val``
+    (a validation set) is scored at every checkpoint into log.csv's ``val_miou``: the learning
+    curve choices are made on; it does not change the training.
     """
     torch.set_num_threads(cfg.train.threads)
     torch.manual_seed(cfg.train.seed)
@@ -145,6 +168,9 @@ def train(cfg: ExperimentConfig, data: GroupArrays, out: Path, progress: bool = 
             row = {"step": step, "lr": f"{learning_rate(step - 1, cfg):.3g}",
                    **{k: f"{v / n:.5f}" for k, v in running.items()},
                    "seconds": f"{time.perf_counter() - started:.1f}"}
+            if val is not None:
+                due = step % cfg.train.checkpoint_every == 0 or step == stop_at  # (on log rows)
+                row["val_miou"] = f"{validation_miou(model, val):.2f}" if due else ""
             log.write(row)
             bar.set_postfix(total=row["total"], ce=row["ce"])
             running = {}
@@ -169,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", required=True, help="dataset folder written by python -m sim.generate")
     p.add_argument("--out", help="run folder (default runs/<config name>)")
     p.add_argument("--steps", type=int, help="override train.steps")
+    p.add_argument("--val", metavar="DIR", help="a validation dataset folder: its mIoU at every checkpoint goes "
+                                                "into log.csv (val_miou), the learning curve")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
     try:
@@ -179,7 +207,10 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(args.out or Path("runs") / Path(args.config).stem)
         data = load_groups(args.data, "train", cfg.model.input_size, cfg.model.depth_scale_m,
                            (cfg.model.canny_low, cfg.model.canny_high), cfg.train.depth_enhance, not args.quiet)
-        final = train(cfg, data, out, progress=not args.quiet)
+        val = (load_groups(args.val, "all", cfg.model.input_size, cfg.model.depth_scale_m,
+                           (cfg.model.canny_low, cfg.model.canny_high), cfg.train.depth_enhance, not args.quiet)
+               if args.val else None)
+        final = train(cfg, data, out, progress=not args.quiet, val=val)
     except (ConfigError, ValueError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

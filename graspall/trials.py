@@ -46,6 +46,26 @@ def record_attempt(dirpath: Path, row: dict, attempt: Attempt) -> None:
     atomic_write_json(dirpath / f"{name}.json", row)
 
 
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> list[float] | None:
+    """Wilson's 95% interval of a success proportion (sound at the few dozen attempts a bin has); None at n = 0."""
+    if n == 0:
+        return None
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [round(float(centre - half), 4), round(float(centre + half), 4)]
+
+
+def category_decision(rows: list[dict], bins: list[list[float]]) -> dict:
+    """Per bin (and "all"): how often the basket the loop chose is the true category under its grasp pixel,
+    over the attempts where the world knows that category (the simulator; a real cell's rows lack it)."""
+    out = {}
+    for b in [bin_label(bins, i) for i in range(len(bins))] + ["all"]:
+        looks = [x for x in rows if x.get("target") and x["predicted"] and (b == "all" or x["bin"] == b)]
+        out[b] = {"looks": len(looks), "correct": sum(x["predicted"] == x["target"] for x in looks)}
+    return out
+
+
 def summarise(rows: list[dict], bins: list[list[float]], rounds: int) -> dict:
     per_bin = {}
     for b in [bin_label(bins, i) for i in range(len(bins))]:
@@ -56,6 +76,7 @@ def summarise(rows: list[dict], bins: list[list[float]], rounds: int) -> dict:
                 rates.append(float(np.mean(r)))
         n = [x for x in rows if x["bin"] == b]
         per_bin[b] = {"attempts": len(n), "successes": int(sum(x["success"] for x in n)),
+                      "success_ci95": wilson_interval(int(sum(x["success"] for x in n)), len(n)),
                       "success_rate_mean": round(float(np.mean(rates)), 4) if rates else None,
                       "success_rate_std": round(float(np.std(rates)), 4) if rates else None,
                       "per_round": [round(x, 4) for x in rates]}
@@ -67,11 +88,16 @@ def summarise(rows: list[dict], bins: list[list[float]], rounds: int) -> dict:
         if not x["success"]:
             key = x["reason"].split(":")[0] if x["reason"] else "unknown"
             key = "only part landed in its basket" if key.startswith("only ") else key
-            key = "the pinch lifted another garment (wrong basket)" if " was put in the " in key else key
+            if " was put in the " in key:  # the right garment under the wrong name, or a neighbour lifted
+                key = ("the grasped garment was named wrongly (wrong basket)" if x.get("target") and x["lifted"] == x["target"]
+                       else "the pinch lifted another garment (wrong basket)")
             reasons[key] = reasons.get(key, 0) + 1
     secs = [sum(x["seconds"].values()) for x in rows]
+    wins = int(sum(x["success"] for x in rows))
     return {"attempts": len(rows), "success_rate": round(float(np.mean([x["success"] for x in rows])), 4) if rows else None,
+            "success_ci95": wilson_interval(wins, len(rows)),
             "per_bin": per_bin, "per_category": per_category, "failure_reasons": reasons,
+            "category_decision": category_decision(rows, bins),
             "seconds_per_attempt_median": round(float(np.median(secs)), 3) if secs else None}
 
 
@@ -80,7 +106,7 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, bins: list[list[fl
     """summary.json (``meta`` + summary), attempts.csv and the success-against-luminance plot."""
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "summary.json", {**meta, **summary})
-    fields = ["round", "part", "attempt", "scene", "scene_type", "luminance", "bin", "predicted", "lifted", "success",
+    fields = ["round", "part", "attempt", "scene", "scene_type", "luminance", "bin", "predicted", "target", "lifted", "success",
               "inside_fraction", "reason"]
     lines = [",".join(fields)] + [",".join(_csv(x[f]) for f in fields) for x in rows]
     atomic_write_bytes(out / "attempts.csv", ("\n".join(lines) + "\n").encode())
@@ -116,6 +142,13 @@ def print_table(summary: dict) -> None:
     wins = sum(r["successes"] for r in summary["per_bin"].values())
     rate = summary["success_rate"]
     print(f"{'all':>10} | {wins:>8}/{n:<9} | {'-' if rate is None else f'{100 * rate:5.1f}%':>34}")
+    ci = summary.get("success_ci95")
+    if ci:
+        print(f"95% interval of the overall success (Wilson): {100 * ci[0]:.1f}-{100 * ci[1]:.1f}%")
     print("\nper category: " + ", ".join(f"{c} {v['successes']}/{v['attempts']}" for c, v in summary["per_category"].items()))
+    decision = summary.get("category_decision", {})
+    if decision.get("all", {}).get("looks"):
+        print("basket = category under the grasp point: " + ", ".join(
+            f"{b} {v['correct']}/{v['looks']}" for b, v in decision.items()))
     print("failures: " + (", ".join(f"{k} {v}" for k, v in summary["failure_reasons"].items()) or "none"))
     print(f"median wall time per attempt: {summary['seconds_per_attempt_median']} s")

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from graspall.config import ConfigError, from_dict, load_config, require
+from graspall.config import ConfigError, deep_merge, from_dict, load_config, project_path, read_yaml, require
 from graspall.protocol import TrialProtocol, validate_protocol
 
 GARMENT_CATEGORIES: tuple[str, ...] = (
@@ -120,6 +120,11 @@ class DatasetConfig:
     scenes: int = 300  # a few hundred scenes x 8 levels = a few thousand images
     test_fraction: float = 0.15  # split by scene: no scene in both
     seed: int = 0
+    # A trial config (e.g. configs/sim_trials.yaml) whose cell every scene is built in: the rail,
+    # the arm at its home (observation) pose, the tubs, garments laid in the cell's drop patch,
+    # seen by the trials' camera. Its ``world`` section is this config's base: keys given here
+    # override it. Empty: the bare furniture scene.
+    cell: str = ""
 
 
 @dataclass
@@ -270,8 +275,35 @@ def validate_trials(cfg: "TrialConfig") -> "TrialConfig":
 
 
 def load_sim_config(path: str | Path | None) -> SimConfig:
-    """Load and validate a dataset/world config; ``None`` gives the validated defaults."""
-    return validate(load_config(SimConfig, path))
+    """Load and validate a dataset/world config; ``None`` gives the validated defaults.
+
+    A config naming ``dataset.cell`` starts from that trial config's ``world`` section, so the
+    dataset's camera, scene and light are the trials' own unless this file says otherwise.
+    """
+    if path is None:
+        return validate(SimConfig())
+    data = read_yaml(path)
+    cell = (data.get("dataset") or {}).get("cell") if isinstance(data.get("dataset"), dict) else None
+    if cell:
+        world = read_yaml(cell, f"{path}: dataset.cell").get("world") or {}
+        data = deep_merge(world, data)
+    try:
+        cfg = from_dict(SimConfig, data)
+    except ConfigError as exc:
+        raise ConfigError(f"{project_path(path)}: {exc}") from None
+    if cfg.dataset.cell:
+        cell_config(cfg)  # the cell itself must load and validate before any scene
+    return validate(cfg)
+
+
+def cell_config(cfg: SimConfig) -> "TrialConfig":
+    """The trial config named by ``cfg.dataset.cell``, with ``cfg`` as its world (validated)."""
+    try:
+        tc = load_config(TrialConfig, cfg.dataset.cell)
+        tc.world = cfg
+        return validate_trials(tc)
+    except ConfigError as exc:
+        raise ConfigError(f"dataset.cell {cfg.dataset.cell}: {exc}") from None
 
 
 def sim_config_from_dict(data: dict) -> SimConfig:

@@ -25,15 +25,25 @@ from graspall.parallel import ParallelError, run_jobs
 from graspall.dataset import (FORMAT_VERSION, DatasetError, atomic_write_bytes, atomic_write_json, check_writable,
                               complete_scenes, read_header, remove_stale_temporaries, split_of, write_manifest,
                               write_scene)
-from sim.config import SimConfig, load_sim_config, validate
+from sim.config import SimConfig, cell_config, load_sim_config, validate
 
 # Keys that may differ between runs into the same folder without changing what a scene is.
 _NOT_FINGERPRINTED = {("dataset", "scenes")}
 
 
+def config_record(cfg: SimConfig) -> dict:
+    """Everything that decides a scene, as saved beside the dataset: the config, and the cell it names resolved
+    (rail, arm, pick area, tubs), so a later change to the trial config is a different dataset."""
+    data = to_dict(cfg)
+    if cfg.dataset.cell:
+        cell = to_dict(cell_config(cfg))
+        data["cell_resolved"] = {k: cell[k] for k in ("rail", "arm", "pick_area", "baskets")}
+    return data
+
+
 def config_fingerprint(cfg: SimConfig) -> str:
     """A short hash of everything that decides the content of a scene."""
-    data = to_dict(cfg)
+    data = config_record(cfg)
     for section, key in _NOT_FINGERPRINTED:
         data[section].pop(key, None)
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
@@ -57,13 +67,13 @@ def prepare_folder(out: Path, cfg: SimConfig, allow_mixed: bool) -> str:
         check_writable(out)
     except OSError as exc:
         raise DatasetError(f"output folder {out} is not writable: {exc}") from None
-    config_text = yaml.safe_dump(to_dict(cfg), sort_keys=False).encode()
+    config_text = yaml.safe_dump(config_record(cfg), sort_keys=False).encode()
     if (out / "dataset.json").exists():
         header = read_header(out)
         if fp not in header["configs"]:
             if not allow_mixed:
                 old = yaml.safe_load((out / "configs" / f"{header['configs'][-1]}.yaml").read_text())
-                diff = "; ".join(_config_diff(old, to_dict(cfg))[:6])
+                diff = "; ".join(_config_diff(old, config_record(cfg))[:6])
                 raise DatasetError(f"{out} was made with a different config ({diff}); use another --out, "
                                    "or pass --allow-mixed-configs to add scenes made with this one")
             if list(cfg.scene.categories) != header["categories"]:
@@ -97,8 +107,13 @@ _JOB: dict = {}
 
 def _init_worker(cfg: SimConfig, out: Path, fingerprint: str, parent_pid: int | None) -> None:
     global _WORLD
-    from sim.world import World  # pybullet loads in the worker, not in the parent
-    _WORLD = World(cfg)
+    # pybullet loads in the worker, not in the parent
+    if cfg.dataset.cell:
+        from sim.trials import TrialWorld
+        _WORLD = TrialWorld(cell_config(cfg))
+    else:
+        from sim.world import World
+        _WORLD = World(cfg)
     _JOB.update(cfg=cfg, out=out, fingerprint=fingerprint, parent_pid=parent_pid)
 
 
@@ -113,14 +128,14 @@ def generate_scene(index: int) -> dict:
         # Deterministic fallback: a resumed run walks the same rounds and gets the same scene.
         rng = scene_rng(cfg.dataset.seed, index, round_)
         try:
-            state = _WORLD.build_scene(rng)
+            state = _WORLD.new_scene(rng) if cfg.dataset.cell else _WORLD.build_scene(rng)
             break
         except SceneSetupError as exc:
             failure = exc
     else:
         raise SceneSetupError(f"scene {index}: {failure}") from None
     t1 = time.perf_counter()
-    cap = _WORLD.capture(state, rng)
+    cap = (_WORLD.world if cfg.dataset.cell else _WORLD).capture(state, rng)
     t2 = time.perf_counter()
     meta = {
         "index": index, "seed": cfg.dataset.seed, "config": _JOB["fingerprint"],

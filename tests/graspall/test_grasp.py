@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from graspall.grasp import NoGraspError, choose, deproject, depth_optimal, geometric_centre
+from graspall.grasp import NoGraspError, choose, deproject, depth_optimal, geometric_centre, instance_class
 
 
 def _scene():
@@ -105,3 +105,23 @@ def test_loop_does_not_ask_for_a_failed_point_again():
     assert len(attempts) == 3 and all(not a.holding for a in attempts)
     gaps = [np.linalg.norm(a - b) for i, a in enumerate(robot.picks) for b in robot.picks[:i]]
     assert min(gaps) > 0.05, "a failed grasp point was tried again"
+
+
+def test_the_basket_is_voted_over_the_garment_under_the_point_not_the_largest_class():
+    mask = np.zeros((60, 80), np.uint8)
+    mask[5:25, 5:25] = 4  # a garment the model calls class 4 in most of its pixels ...
+    mask[5:10, 5:25] = 6  # ... and class 6 in a strip of them
+    mask[30:58, 30:78] = 2  # a larger garment elsewhere: the frame's largest class
+    assert instance_class(mask, 20, 20) == 4  # on the class-4 pixels
+    assert instance_class(mask, 10, 7) == 4  # on the mislabelled strip: the garment's majority still wins
+    assert instance_class(mask, 40, 40) == 2
+    assert instance_class(mask, 2, 2) is None  # off every garment
+
+
+def test_a_touching_neighbour_outvotes_the_garment_only_near_their_border():
+    mask = np.zeros((60, 100), np.uint8)
+    mask[10:50, 5:45] = 5  # a small garment (1600 px) ...
+    mask[10:50, 45:95] = 1  # ... touching a larger one (2000 px): one connected region
+    assert instance_class(mask, 20, 30) == 1  # the whole region's vote: the neighbour wins
+    assert instance_class(mask, 20, 30, radius_px=10) == 5  # the jaw's surroundings: the garment under it
+    assert instance_class(mask, 80, 30, radius_px=10) == 1

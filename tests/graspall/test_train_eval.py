@@ -53,6 +53,16 @@ def test_an_interrupted_run_resumes_to_the_same_weights(arrays, tmp_path):
     assert steps == [5, 6, 10] or steps == [5, 10], steps
 
 
+def test_a_validation_set_gives_a_learning_curve_without_changing_the_training(arrays, tmp_path):
+    plain = read_checkpoint(train(small_experiment(10), arrays, tmp_path / "a", progress=False))
+    curved = read_checkpoint(train(small_experiment(10), arrays, tmp_path / "b", progress=False, val=arrays))
+    for key, value in plain["model"].items():
+        assert torch.equal(value, curved["model"][key]), key
+    rows = list(csv.DictReader((tmp_path / "b" / "log.csv").open()))
+    scores = [float(r["val_miou"]) for r in rows if r["val_miou"]]
+    assert len(scores) == 2 and all(0 <= v <= 100 for v in scores)
+
+
 def test_resuming_with_another_config_is_refused(arrays, tmp_path):
     train(small_experiment(5), arrays, tmp_path / "run", progress=False)
     with pytest.raises(ConfigError, match="width"):
@@ -77,6 +87,18 @@ def test_evaluate_reports_bins_categories_complexity_and_corruptions(arrays, tin
                                          "motion-blur/severe", "noise/mild", "noise/severe"}
     assert result["parameters"] < result["parameters_with_training_parts"] and result["flops"] > 0
     assert "| mIoU (%) |" in markdown(result) and extra["figure"] is not None
+    lo, hi = result["miou_ci95"]
+    assert lo <= result["miou"] <= hi and "95% interval" in markdown(result)
+
+
+def test_scene_intervals_widen_with_disagreeing_scenes_and_vanish_with_agreeing_ones():
+    from graspall.evaluate import scene_interval
+    good, bad = np.diag([50, 50]).astype(np.int64), np.array([[25, 25], [25, 25]], np.int64)
+    same = scene_interval(np.stack([good] * 6))
+    assert same == [100.0, 100.0]
+    lo, hi = scene_interval(np.stack([good, bad] * 3))
+    assert lo < 100 * miou(good + bad) < hi
+    assert scene_interval(np.zeros((3, 2, 2), np.int64)) is None
 
 
 def test_the_segmenter_maps_model_classes_onto_the_loops(arrays, tiny_dataset, tmp_path):

@@ -1,0 +1,19 @@
+# The dataset of the trial cell: every scene is built in the cell of configs/sim_trials.yaml (rail,
+# arm at its home pose, tubs, garments laid in its drop patch) and seen by its camera, so the shipped
+# model learns from what the loop acts on. The trial config's `world` section is the base; the keys
+# below override it. Three folders from three seeds: train (seed 0), validation (seed 1, every choice
+# of variant and schedule), test (seed 2, the reported figures only):
+#   python -m sim.generate --config configs/dataset_cell.yaml --out data/cell
+#   python -m sim.generate --config configs/dataset_cell.yaml --out data/cell_val --seed 1 --scenes 100
+#   python -m sim.generate --config configs/dataset_cell.yaml --out data/cell_test --seed 2 --scenes 200
+dataset:
+  cell: configs/sim_trials.yaml
+  scenes: 800
+  test_fraction: 0.0     # the folder is one split; validation and test are their own seeds
+  seed: 0
+scene:
+  garments_min: 1
+  garments_max: 3        # the trials lay 1-2; a third teaches garments touching and overlapping
+  fold_probability: 0.75
+lighting:
+  levels: 8

@@ -1,0 +1,33 @@
+"""The trial summary: success intervals, the basket decision's accuracy, and failure reasons that say whose fault."""
+from __future__ import annotations
+
+import pytest
+
+from graspall.trials import summarise, wilson_interval
+
+BINS = [[0, 40], [40, 80]]
+
+
+def _row(bin_, success, predicted, target, lifted, reason=""):
+    return {"bin": bin_, "round": 0, "success": success, "predicted": predicted, "target": target, "lifted": lifted,
+            "reason": reason, "seconds": {"act": 1.0}}
+
+
+def test_wilson_intervals_hold_the_rate_and_stay_in_zero_one():
+    lo, hi = wilson_interval(60, 135)
+    assert lo == pytest.approx(0.3633, abs=1e-4) and hi == pytest.approx(0.5287, abs=1e-4)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == pytest.approx(1.0)
+    assert wilson_interval(0, 0) is None
+
+
+def test_the_summary_scores_the_basket_decision_and_names_whose_fault_a_wrong_basket_was():
+    rows = [_row("0-40", True, "sock", "sock", "sock"),
+            _row("0-40", False, "glove", "sock", "sock", "a sock was put in the glove basket"),
+            _row("40-80", False, "top", "top", "tie", "a tie was put in the top basket"),
+            _row("40-80", False, None, None, None, "the segmentation showed no garment, though one was left")]
+    s = summarise(rows, BINS, 1)
+    assert s["category_decision"]["0-40"] == {"looks": 2, "correct": 1}
+    assert s["category_decision"]["all"] == {"looks": 3, "correct": 2}  # no decision without a basket
+    assert s["failure_reasons"]["the grasped garment was named wrongly (wrong basket)"] == 1
+    assert s["failure_reasons"]["the pinch lifted another garment (wrong basket)"] == 1
+    assert s["per_bin"]["0-40"]["success_ci95"] == wilson_interval(1, 2)
