@@ -1,4 +1,4 @@
-# GraspALL as shipped (checkpoints/graspall.pt): python -m graspall.train --config configs/graspall.yaml --data data/migg
+# GraspALL as shipped (checkpoints/graspall.pt): python -m graspall.train --config configs/graspall.yaml --data data/cell --val data/cell_val --out runs/cell_graspall
 # The paper's model plus one change of ours, depth_skips (configs/models/graspall_paper.yaml is the paper's as written).
 # Every key is optional; the values are the code defaults (graspall/model/config.py) written out,
 # except depth_skips (off in the code, so checkpoints of the paper's model load as they were).

@@ -1,5 +1,5 @@
 # Ablation: GraspALL with the histogram-mean luminance index in place of the PLC; everything else as configs/graspall.yaml.
-# python -m graspall.train --config configs/models/ablation_histogram_mean.yaml --data data/migg --out runs/ablation_histogram_mean
+# python -m graspall.train --config configs/models/ablation_histogram_mean.yaml --data data/cell --val data/cell_val --out runs/ablation_histogram_mean
 model:
   architecture: graspall
   depth_skips: true   # ablations of the shipped model

@@ -1,5 +1,5 @@
 # Ablation: GraspALL with no edge loss L_bce (Model-5); everything else as configs/graspall.yaml.
-# python -m graspall.train --config configs/models/ablation_no_lbce.yaml --data data/migg --out runs/ablation_no_lbce
+# python -m graspall.train --config configs/models/ablation_no_lbce.yaml --data data/cell --val data/cell_val --out runs/ablation_no_lbce
 model:
   architecture: graspall
   depth_skips: true   # ablations of the shipped model

@@ -1,5 +1,5 @@
 # Ablation: GraspALL with no Luminance Response Library (Model-2); everything else as configs/graspall.yaml.
-# python -m graspall.train --config configs/models/ablation_no_lrl.yaml --data data/migg --out runs/ablation_no_lrl
+# python -m graspall.train --config configs/models/ablation_no_lrl.yaml --data data/cell --val data/cell_val --out runs/ablation_no_lrl
 model:
   architecture: graspall
   depth_skips: true   # ablations of the shipped model

@@ -1,5 +1,5 @@
 # Ablation: GraspALL with no spectral consistency loss L_sc (Model-4); everything else as configs/graspall.yaml.
-# python -m graspall.train --config configs/models/ablation_no_lsc.yaml --data data/migg --out runs/ablation_no_lsc
+# python -m graspall.train --config configs/models/ablation_no_lsc.yaml --data data/cell --val data/cell_val --out runs/ablation_no_lsc
 model:
   architecture: graspall
   depth_skips: true   # ablations of the shipped model

@@ -1,5 +1,5 @@
 # Ablation: GraspALL with no Structural Response Library (Model-3); everything else as configs/graspall.yaml.
-# python -m graspall.train --config configs/models/ablation_no_srl.yaml --data data/migg --out runs/ablation_no_srl
+# python -m graspall.train --config configs/models/ablation_no_srl.yaml --data data/cell --val data/cell_val --out runs/ablation_no_srl
 model:
   architecture: graspall
   depth_skips: true   # ablations of the shipped model

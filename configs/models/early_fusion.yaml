@@ -1,5 +1,5 @@
 # Baseline: early-fusion segmentation network, trained like GraspALL (same data, steps, batch, seed).
-# python -m graspall.train --config configs/models/early_fusion.yaml --data data/migg --out runs/early_fusion
+# python -m graspall.train --config configs/models/early_fusion.yaml --data data/cell --val data/cell_val --out runs/early_fusion
 model:
   architecture: early-fusion
   input_size: 128

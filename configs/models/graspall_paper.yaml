@@ -1,5 +1,5 @@
 # GraspALL as the paper describes it (checkpoints/graspall_paper.pt): depth enters only at the H/16 bottleneck.
-#   python -m graspall.train --config configs/models/graspall_paper.yaml --data data/migg --out runs/graspall_paper
+#   python -m graspall.train --config configs/models/graspall_paper.yaml --data data/cell --val data/cell_val --out runs/graspall_paper
 # Every key is optional; the values are the code defaults (graspall/model/config.py) written out.
 model:
   architecture: graspall

@@ -1,5 +1,5 @@
 # Baseline: rgb segmentation network, trained like GraspALL (same data, steps, batch, seed).
-# python -m graspall.train --config configs/models/rgb.yaml --data data/migg --out runs/rgb
+# python -m graspall.train --config configs/models/rgb.yaml --data data/cell --val data/cell_val --out runs/rgb
 model:
   architecture: rgb
   input_size: 128

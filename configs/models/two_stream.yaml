@@ -1,5 +1,5 @@
 # Baseline: two-stream segmentation network, trained like GraspALL (same data, steps, batch, seed).
-# python -m graspall.train --config configs/models/two_stream.yaml --data data/migg --out runs/two_stream
+# python -m graspall.train --config configs/models/two_stream.yaml --data data/cell --val data/cell_val --out runs/two_stream
 model:
   architecture: two-stream
   input_size: 128
