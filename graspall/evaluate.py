@@ -129,9 +129,8 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     if ds.categories != payload["categories"]:
         raise CheckpointError(f"{checkpoint} predicts {payload['categories']}, the dataset has {ds.categories}")
     k = ds.num_classes
-    per_bin = {bin_name(*b): np.zeros((k, k), np.int64) for b in bins}
-    images_in_bin = {name: 0 for name in per_bin}
-    total = np.zeros((k, k), np.int64)
+    names_of_bins = [bin_name(*b) for b in bins]
+    images_in_bin = {name: 0 for name in names_of_bins}
     corrupted = {f"{c}/{s}": np.zeros((k, k), np.int64) for c in CORRUPTIONS for s in SEVERITIES} if corruptions else {}
     clean_on_corrupted = np.zeros((k, k), np.int64)
     rng = np.random.default_rng(0)
@@ -147,15 +146,13 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     for gi, group in enumerate(ds.groups()):
         preds = run(group.rgb, [group.depth] * len(group.rgb))
         scene_total.append(np.zeros((k, k), np.int64))
-        scene_bins.append({name: np.zeros((k, k), np.int64) for name in per_bin})
+        scene_bins.append({name: np.zeros((k, k), np.int64) for name in names_of_bins})
         for lum, pred in zip(group.luminance, preds):
             c = confusion(pred, group.semantic, k)
-            total += c
             scene_total[-1] += c
             n_images += 1
             for b in bins:
                 if b[0] <= lum < b[1]:
-                    per_bin[bin_name(*b)] += c
                     scene_bins[-1][bin_name(*b)] += c
                     images_in_bin[bin_name(*b)] += 1
         if figure is None and len(np.unique(group.semantic)) >= 3:
@@ -172,6 +169,9 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
                     images = [corrupt(group.rgb[i], kind, severity, rng) for i in picks]
                     for pred in run(images, [group.depth] * len(images)):
                         corrupted[name] += confusion(pred, group.semantic, k)
+    # The pooled confusions are the scenes' summed (the scenes are also the intervals' unit).
+    total = np.sum(scene_total, axis=0)
+    per_bin = {name: np.sum([sb[name] for sb in scene_bins], axis=0) for name in names_of_bins}
     names = ["background"] + ds.categories
     ious = iou_per_class(total)
     result = {
@@ -180,7 +180,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
         "miou": round(100 * miou(total), 2),
         "miou_by_luminance": {name: (round(100 * miou(c), 2) if c.sum() else None) for name, c in per_bin.items()},
         "miou_ci95": scene_interval(np.stack(scene_total)),
-        "miou_by_luminance_ci95": {name: scene_interval(np.stack([s[name] for s in scene_bins])) for name in per_bin},
+        "miou_by_luminance_ci95": {name: scene_interval(np.stack([sb[name] for sb in scene_bins])) for name in per_bin},
         "images_by_luminance": images_in_bin,
         "iou_by_category": {n: (None if np.isnan(v) else round(100 * float(v), 2)) for n, v in zip(names, ious)},
         "iou_by_luminance_and_category": {

@@ -75,8 +75,8 @@ def summarise(rows: list[dict], bins: list[list[float]], rounds: int) -> dict:
             if r:
                 rates.append(float(np.mean(r)))
         n = [x for x in rows if x["bin"] == b]
-        per_bin[b] = {"attempts": len(n), "successes": int(sum(x["success"] for x in n)),
-                      "success_ci95": wilson_interval(int(sum(x["success"] for x in n)), len(n)),
+        won = int(sum(x["success"] for x in n))
+        per_bin[b] = {"attempts": len(n), "successes": won, "success_ci95": wilson_interval(won, len(n)),
                       "success_rate_mean": round(float(np.mean(rates)), 4) if rates else None,
                       "success_rate_std": round(float(np.std(rates)), 4) if rates else None,
                       "per_round": [round(x, 4) for x in rates]}
