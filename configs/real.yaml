@@ -4,7 +4,7 @@ server:
   bind: tcp://127.0.0.1:5555     # tcp://0.0.0.0:5555 to serve the lab network
   keys: ~/.graspall/server_keys  # created on first start, with an empty allowed_clients/
   insecure: false                # plain TCP only when asked for
-  heartbeat_timeout_s: 1.0       # watchdog: stop the arm when its client is silent this long in motion
+  heartbeat_timeout_s: 0.25      # watchdog: stop the arm when its client is silent this long in motion
   log: runs/real_server.log
 safety:                          # cell frame (docs/cell.md), metres; enforced by the server whatever a client sends
   workspace_min_m: [0.10, -1.40, -0.45]
@@ -52,7 +52,7 @@ driver:
 client:
   timeout_s: 5.0
   motion_timeout_s: 180.0
-  heartbeat_s: 0.2
+  heartbeat_s: 0.05              # at most a third of server.heartbeat_timeout_s
   server_lost_s: 2.0
 protocol:                        # a real cell's trial protocol (graspall/protocol.py); the sim twin sends its own
   bins: [[0, 40], [40, 80], [80, 120]]

@@ -20,7 +20,7 @@ class ServerConfig:
     bind: str = "tcp://127.0.0.1:5555"  # where the robot-side server listens
     keys: str = "~/.graspall/server_keys"  # server key pair and allowed_clients/ (created on first start)
     insecure: bool = False  # plain TCP, no CURVE: only when explicitly asked for (a warning is printed)
-    heartbeat_timeout_s: float = 1.0  # the watchdog stops the arm when its client is silent this long in motion
+    heartbeat_timeout_s: float = 0.25  # the watchdog stops the arm when its client is silent this long in motion
     log: str = "runs/real_server.log"  # every command and refusal, one line each
 
 
@@ -110,7 +110,7 @@ class DriverConfig:
 class ClientConfig:
     timeout_s: float = 5.0  # a non-motion call (observe, state, ...) fails after this
     motion_timeout_s: float = 180.0  # a pick, place or home fails after this
-    heartbeat_s: float = 0.2  # heartbeat period while a motion runs
+    heartbeat_s: float = 0.05  # heartbeat period while a motion runs (at most a third of the watchdog's timeout)
     server_lost_s: float = 2.0  # no heartbeat reply this long: the server is lost
 
 
@@ -164,10 +164,12 @@ def validate(cfg: BridgeConfig) -> BridgeConfig:
     validate_protocol(cfg.protocol)
     require(cfg.cell.attempts > 0, "cell.attempts", f"must be a positive count, got {cfg.cell.attempts}")
     require(cfg.driver.name in ("sim", "realman"), "driver.name", f"unknown driver '{cfg.driver.name}'; allowed: sim, realman")
-    require(cfg.server.heartbeat_timeout_s > 0, "server.heartbeat_timeout_s", "must be positive")
-    require(0 < c.heartbeat_s < cfg.server.heartbeat_timeout_s, "client.heartbeat_s",
-             f"must be positive and shorter than server.heartbeat_timeout_s ({cfg.server.heartbeat_timeout_s}), "
-             f"or the watchdog would stop every motion")
+    require(0.05 <= cfg.server.heartbeat_timeout_s <= 5.0, "server.heartbeat_timeout_s",
+            f"must be in [0.05, 5] s, got {cfg.server.heartbeat_timeout_s}")
+    # A few periods per timeout, so one late heartbeat (a busy network, a GC pause) does not stop the arm.
+    require(0.01 <= c.heartbeat_s <= cfg.server.heartbeat_timeout_s / 3, "client.heartbeat_s",
+            f"{c.heartbeat_s} s must be in [0.01 s, a third of server.heartbeat_timeout_s "
+            f"({cfg.server.heartbeat_timeout_s} s)], or one late heartbeat would stop the motion")
     require(c.timeout_s > 0 and c.motion_timeout_s > 0 and c.server_lost_s > c.heartbeat_s,
              "client", "timeouts must be positive and server_lost_s longer than heartbeat_s")
     return cfg

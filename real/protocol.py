@@ -27,6 +27,10 @@ MOTION_TYPES = ("pick", "place", "home")  # run on the server's motion thread; t
 MAX_HEADER_BYTES = 64 * 1024
 MAX_ARRAY_BYTES = 64 * 1024 * 1024  # a 4096 x 4096 RGB frame is 48 MiB
 MAX_ARRAYS = 8
+MAX_NESTING = 32  # JSON depth of a header; ours is 4
+ID_RANGE = (-2 ** 63, 2 ** 63 - 1)  # request ids are signed 64-bit integers (-1: a reply to an unreadable message)
+MAX_QUOTE = 80  # characters of a bad value quoted back in an error message
+MAX_ERROR_MESSAGE = 1024  # characters of an error message: a reply's header stays far under the limit
 ARRAY_DTYPES = ("uint8", "uint16", "int32", "float32", "float64")
 
 # Error codes a reply can carry (PROTOCOL.md explains each).
@@ -34,6 +38,25 @@ BAD_MESSAGE, TOO_LARGE, WRONG_VERSION, UNKNOWN_TYPE, BAD_REQUEST = (
     "bad_message", "too_large", "wrong_version", "unknown_type", "bad_request")
 REFUSED, BUSY, STOPPED, ROBOT_ERROR, UNSUPPORTED, INTERNAL = (
     "refused", "busy", "stopped", "robot_error", "unsupported", "internal")
+
+
+def quote(value: Any) -> str:
+    """``repr(value)`` cut to ``MAX_QUOTE`` characters: error messages name a bad value without echoing it whole."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # ints too long for repr, structures too deep
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= MAX_QUOTE else f"{text[:MAX_QUOTE - 20]}... ({len(text)} chars)"
+
+
+def finite(x: Any) -> bool:
+    """A JSON number (not a bool) that is a finite float: no NaN, inf, or integer beyond float range."""
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int past 1.8e308
+        return False
 
 
 class ProtocolError(ValueError):
@@ -68,6 +91,9 @@ def reply(req: Message, body: dict | None = None, arrays: dict | None = None,
 
 
 def error_reply(type_: str, id_: int, code: str, message: str, t_received: float | None = None) -> Message:
+    """A failed reply; a message longer than ``MAX_ERROR_MESSAGE`` is cut, so the reply always fits."""
+    if len(message) > MAX_ERROR_MESSAGE:
+        message = f"{message[:MAX_ERROR_MESSAGE - 30]}... ({len(message)} chars)"
     return Message("reply", type_, id_, {}, {}, time.time(), False, {"code": code, "message": message}, t_received)
 
 
@@ -100,11 +126,35 @@ def peek_header(frames: list[bytes]) -> dict:
         raise ProtocolError(TOO_LARGE, f"header frame is {len(frames[0])} bytes; the limit is {MAX_HEADER_BYTES}")
     try:
         header = json.loads(bytes(frames[0]).decode("utf-8"), parse_constant=_refuse_constant)
-    except ValueError as exc:  # not UTF-8, not JSON, or NaN / Infinity
-        raise ProtocolError(BAD_MESSAGE, f"header frame is not UTF-8 JSON ({exc})") from None
+    except (ValueError, RecursionError) as exc:  # not UTF-8, not JSON, NaN / Infinity, or nested past the parser
+        raise ProtocolError(BAD_MESSAGE, f"header frame is not UTF-8 JSON ({quote(str(exc))})") from None
     if not isinstance(header, dict):
         raise ProtocolError(BAD_MESSAGE, f"header must be a JSON object, got {type(header).__name__}")
     return header
+
+
+def _check_values(header: dict) -> None:
+    """Refuse nesting past ``MAX_NESTING`` and numbers that are not finite floats, naming the field.
+
+    JSON reads 1e400 as inf and 10**400 as an int no float holds; either would reach arithmetic
+    and fail there, so they are stopped here: a bad_request for a body field, bad_message elsewhere.
+    """
+    stack: list[tuple[str, Any, int]] = [(k, v, 1) for k, v in header.items()]
+    while stack:
+        path, value, depth = stack.pop()
+        if depth > MAX_NESTING:
+            raise ProtocolError(BAD_MESSAGE, f"field '{quote(path)[1:-1]}': nested deeper than {MAX_NESTING}")
+        if isinstance(value, dict):
+            stack.extend((f"{path}.{k}", v, depth + 1) for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((f"{path}[{i}]", v, depth + 1) for i, v in enumerate(value))
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) and not finite(value):
+            code = BAD_REQUEST if path.startswith("body") else BAD_MESSAGE
+            raise ProtocolError(code, f"field '{quote(path)[1:-1]}': {quote(value)} is not a finite number")
+
+
+def valid_id(id_: Any) -> bool:
+    return isinstance(id_, int) and not isinstance(id_, bool) and ID_RANGE[0] <= id_ <= ID_RANGE[1]
 
 
 def _refuse_constant(name: str):
@@ -114,18 +164,19 @@ def _refuse_constant(name: str):
 def decode(frames: list[bytes], expect_kind: str) -> Message:
     """Check and read one message; any violation raises ``ProtocolError`` naming the field."""
     header = peek_header(frames)
+    _check_values(header)
     if header.get("v") != PROTOCOL_VERSION:
-        raise ProtocolError(WRONG_VERSION, f"protocol version {header.get('v')!r}; this side speaks {PROTOCOL_VERSION}")
+        raise ProtocolError(WRONG_VERSION, f"protocol version {quote(header.get('v'))}; this side speaks {PROTOCOL_VERSION}")
     kind, type_, id_ = header.get("kind"), header.get("type"), header.get("id")
     if kind != expect_kind:
-        raise ProtocolError(BAD_MESSAGE, f"field 'kind': expected '{expect_kind}', got {kind!r}")
+        raise ProtocolError(BAD_MESSAGE, f"field 'kind': expected '{expect_kind}', got {quote(kind)}")
     if not isinstance(type_, str) or (kind == "request" and type_ not in REQUEST_TYPES):
-        raise ProtocolError(UNKNOWN_TYPE, f"field 'type': {type_!r} is not one of {list(REQUEST_TYPES)}")
-    if not isinstance(id_, int) or isinstance(id_, bool):
-        raise ProtocolError(BAD_MESSAGE, f"field 'id': expected an integer, got {id_!r}")
+        raise ProtocolError(UNKNOWN_TYPE, f"field 'type': {quote(type_)} is not one of {list(REQUEST_TYPES)}")
+    if not valid_id(id_):
+        raise ProtocolError(BAD_MESSAGE, f"field 'id': expected a signed 64-bit integer, got {quote(id_)}")
     t_sent, body, specs = header.get("t_sent"), header.get("body", {}), header.get("arrays", [])
     if not isinstance(t_sent, (int, float)) or isinstance(t_sent, bool):
-        raise ProtocolError(BAD_MESSAGE, f"field 't_sent': expected seconds, got {t_sent!r}")
+        raise ProtocolError(BAD_MESSAGE, f"field 't_sent': expected seconds, got {quote(t_sent)}")
     if not isinstance(body, dict):
         raise ProtocolError(BAD_MESSAGE, f"field 'body': expected an object, got {type(body).__name__}")
     arrays = _read_arrays(specs, frames[1:])
@@ -147,13 +198,17 @@ def _read_arrays(specs: Any, frames: list[bytes]) -> dict[str, np.ndarray]:
         if not isinstance(spec, dict) or not isinstance(spec.get("name"), str):
             raise ProtocolError(BAD_MESSAGE, f"arrays[{i}]: expected {{name, dtype, shape}}")
         name, dtype, shape = spec["name"], spec.get("dtype"), spec.get("shape")
-        if dtype not in ARRAY_DTYPES:
-            raise ProtocolError(BAD_MESSAGE, f"array '{name}': dtype {dtype!r} is not one of {list(ARRAY_DTYPES)}")
+        if len(name) > 64:
+            raise ProtocolError(BAD_MESSAGE, f"arrays[{i}]: name {quote(name)} is longer than 64 characters")
+        if not isinstance(dtype, str) or dtype not in ARRAY_DTYPES:
+            raise ProtocolError(BAD_MESSAGE, f"array '{name}': dtype {quote(dtype)} is not one of {list(ARRAY_DTYPES)}")
         if (not isinstance(shape, list) or len(shape) > 4
                 or not all(isinstance(d, int) and not isinstance(d, bool) and 0 <= d for d in shape)):
-            raise ProtocolError(BAD_MESSAGE, f"array '{name}': shape must be a list of at most 4 sizes, got {shape!r}")
+            raise ProtocolError(BAD_MESSAGE, f"array '{name}': shape must be a list of at most 4 sizes, got {quote(shape)}")
         if len(raw) > MAX_ARRAY_BYTES:
             raise ProtocolError(TOO_LARGE, f"array '{name}' frame is {len(raw)} bytes; the limit is {MAX_ARRAY_BYTES}")
+        if any(d > MAX_ARRAY_BYTES for d in shape):
+            raise ProtocolError(TOO_LARGE, f"array '{name}': a size in {quote(shape)} is past the frame limit")
         expected = math.prod(shape) * np.dtype(dtype).itemsize
         if len(raw) != expected:
             raise ProtocolError(BAD_MESSAGE, f"array '{name}': {dtype} {shape} needs {expected} bytes, "
@@ -166,8 +221,8 @@ def _read_arrays(specs: Any, frames: list[bytes]) -> dict[str, np.ndarray]:
 def number(body: dict, name: str, low: float = -math.inf, high: float = math.inf, default: float | None = None) -> float:
     """A finite number field in [low, high]; ``ProtocolError(BAD_REQUEST)`` names it otherwise."""
     v = body.get(name, default)
-    if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-        raise ProtocolError(BAD_REQUEST, f"field '{name}': expected a finite number, got {v!r}")
+    if not finite(v):
+        raise ProtocolError(BAD_REQUEST, f"field '{name}': expected a finite number, got {quote(v)}")
     if not low <= v <= high:
         raise ProtocolError(BAD_REQUEST, f"field '{name}': {v} is outside [{low}, {high}]")
     return float(v)
@@ -175,16 +230,16 @@ def number(body: dict, name: str, low: float = -math.inf, high: float = math.inf
 
 def vector(body: dict, name: str, size: int) -> np.ndarray:
     v = body.get(name)
-    if (not isinstance(v, list) or len(v) != size
-            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
-        raise ProtocolError(BAD_REQUEST, f"field '{name}': expected a list of {size} finite numbers, got {v!r}")
+    if not isinstance(v, list) or len(v) != size or not all(finite(x) for x in v):
+        raise ProtocolError(BAD_REQUEST, f"field '{name}': expected a list of {size} finite numbers, got {quote(v)}")
     return np.array(v, dtype=float)
 
 
 def text(body: dict, name: str) -> str:
     v = body.get(name)
     if not isinstance(v, str) or not v or len(v) > 256:
-        raise ProtocolError(BAD_REQUEST, f"field '{name}': expected a non-empty string, got {v!r}")
+        raise ProtocolError(BAD_REQUEST, f"field '{name}': expected a non-empty string of at most 256 characters, "
+                                         f"got {quote(v)}")
     return v
 
 

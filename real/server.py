@@ -5,8 +5,11 @@ is asked for. Motion requests (pick, place, home) run on one motion thread so th
 main thread keeps answering heartbeat, state and stop while the arm moves; any other
 request during a motion is answered ``busy``. The watchdog stops the arm when the client
 that commanded a motion falls silent for ``server.heartbeat_timeout_s``. A malformed,
-oversized or wrong-version message is answered with an error and the server keeps
-serving. Every command and refusal is logged.
+oversized or wrong-version message is answered with one bounded error reply (or none, when
+even that cannot be built) and the server keeps serving: no message can end it. A key
+removed from ``allowed_clients/`` loses service on its open connection within a second
+(every message's ZAP user id is checked against the allow-list). However the server ends
+(a signal, an error), the arm is stopped first. Every command and refusal is logged.
 """
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ from typing import Callable
 
 import numpy as np
 import zmq
+import zmq.auth
 from zmq.auth.thread import ThreadAuthenticator
 
 from graspall.config import ConfigError, to_dict
@@ -110,6 +114,7 @@ class BridgeServer:
         self.auth = ThreadAuthenticator(self.ctx)
         self.auth.start()
         self._allow_list = self._read_allow_list()
+        self._allowed_users = self._read_allowed_users()
         self.auth.configure_curve(domain="*", location=str(allowed))
         self.log.info(f"CURVE on; {len(self._allow_list)} allowed client key(s) in {allowed}")
         self.sock.curve_secretkey, self.sock.curve_publickey, self.sock.curve_server = secret, public, True
@@ -117,12 +122,31 @@ class BridgeServer:
     def _read_allow_list(self) -> tuple:
         return tuple(sorted((p.name, p.stat().st_mtime_ns) for p in self.allowed_dir.glob("*.key")))
 
+    def _read_allowed_users(self) -> frozenset[str]:
+        """The ZAP user ids of the allowed keys: pyzmq names a CURVE client by its z85 public key."""
+        try:
+            return frozenset(k.decode() for k in zmq.auth.load_certificates(str(self.allowed_dir)))
+        except (OSError, ValueError) as exc:  # a key file half-written or removed mid-read: serve no one this round
+            self.log.error(f"allow-list unreadable ({exc}); no client is served until it is")
+            return frozenset()
+
     def _reload_allow_list(self) -> None:
         current = self._read_allow_list()
         if current != self._allow_list:
             self._allow_list = current
+            self._allowed_users = self._read_allowed_users()
             self.auth.configure_curve(domain="*", location=str(self.allowed_dir))
             self.log.info(f"allow-list reloaded: {len(current)} client key(s)")
+
+    def _revoked(self, frames: list[zmq.Frame]) -> bool:
+        """Is the sender's key off the allow-list now? (ZAP checks a key only when it connects.)"""
+        if self.auth is None:
+            return False
+        try:
+            user = frames[-1].get("User-Id")
+        except zmq.ZMQError:  # no metadata: not a CURVE connection, which a secure server never accepts
+            return True
+        return user not in self._allowed_users
 
     # --- serving ---------------------------------------------------------------------------------------
     def serve_forever(self) -> None:
@@ -142,7 +166,7 @@ class BridgeServer:
                 self._send_finished()
                 if self.sock in events:
                     while self.sock.poll(0):
-                        self._handle(self.sock.recv_multipart(copy=True))
+                        self._receive(self.sock.recv_multipart(copy=False))
                 self._watchdog()
                 if self.auth is not None and time.monotonic() > next_reload:
                     self._reload_allow_list()
@@ -155,8 +179,8 @@ class BridgeServer:
         self._running.clear()
 
     def _shutdown(self) -> None:
+        self.driver.stop()  # first, however the server is ending: a signal, a stop request or an error
         if self._job is not None:
-            self.driver.stop()
             self.log.warning("shutting down during a motion: arm stopped")
         self._jobs.put(None)
         self._worker.join(timeout=10.0)
@@ -169,9 +193,31 @@ class BridgeServer:
 
     def _send(self, peer: bytes, msg: P.Message) -> None:
         try:
-            self.sock.send_multipart([peer, *P.encode(msg)], copy=False)
+            frames = P.encode(msg)
+        except P.ProtocolError as exc:  # a reply that cannot travel becomes a short error reply that can
+            self.log.error(f"peer {peer.hex()[:8]}: reply to {msg.type} #{msg.id} cannot be encoded: {exc}")
+            frames = P.encode(P.error_reply(msg.type, msg.id, P.INTERNAL, f"the reply could not be encoded: {exc}",
+                                            msg.t_received))
+        try:
+            self.sock.send_multipart([peer, *frames], copy=False)
         except zmq.ZMQError as exc:  # the client went away (router_mandatory): nothing to deliver to
             self.log.warning(f"peer {peer.hex()[:8]}: reply to {msg.type} #{msg.id} not delivered ({exc})")
+
+    def _receive(self, message: list[zmq.Frame]) -> None:
+        """One message off the socket: a revoked key gets nothing; anything else is handled, and a failure
+        handling it costs that message alone (logged, answered ``internal`` where possible)."""
+        peer = message[0].bytes
+        if self._revoked(message):
+            self.log.warning(f"peer {peer.hex()[:8]}: message from a key no longer allowed: ignored")
+            return
+        try:
+            self._handle([peer, *(f.bytes for f in message[1:])])
+        except Exception as exc:  # noqa: BLE001 - no message may end the server
+            self.log.error(f"peer {peer.hex()[:8]}: handling a message failed:\n{traceback.format_exc()}")
+            try:
+                self._send(peer, P.error_reply("error", -1, P.INTERNAL, f"{type(exc).__name__}: {P.quote(str(exc))}"))
+            except Exception:  # noqa: BLE001
+                self.log.error(f"peer {peer.hex()[:8]}: no error reply could be sent")
 
     def _handle(self, frames: list[bytes]) -> None:
         peer, frames = frames[0], frames[1:]
@@ -183,10 +229,10 @@ class BridgeServer:
             req = P.decode(frames, "request")
         except P.ProtocolError as exc:
             type_, id_ = "error", -1
-            try:
+            try:  # answer with the request's own type and id where they are ones the protocol has
                 h = P.peek_header(frames)
-                type_ = h["type"] if isinstance(h.get("type"), str) else type_
-                id_ = h["id"] if isinstance(h.get("id"), int) else id_
+                type_ = h["type"] if h.get("type") in P.REQUEST_TYPES else type_
+                id_ = h["id"] if P.valid_id(h.get("id")) else id_
             except (P.ProtocolError, TypeError):
                 pass
             self.log.warning(f"peer {peer.hex()[:8]}: refused a message: {exc.code}: {exc}")

@@ -238,6 +238,23 @@ def test_a_killed_server_fails_the_call_within_its_timeout_and_a_restart_is_pick
         server.stop()
 
 
+def test_a_terminated_server_stops_the_arm_before_it_exits(tmp_path):
+    server = TwinServer(tmp_path / "terminated", realtime=True).start()
+    c = server.client()
+    try:
+        robot = BridgeRobot(c)
+        robot.next_scene()
+        threading.Timer(0.5, server.proc.send_signal, [signal.SIGTERM]).start()
+        with pytest.raises(BridgeError):
+            robot.pick(surface_point(robot), APPROACH)
+        assert server.proc.wait(15) == 0
+    finally:
+        c.close()
+        server.stop()
+    log = (server.folder / "server.log").read_text()
+    assert "shutting down during a motion: arm stopped" in log and log.rstrip().endswith("server stopped")
+
+
 def _open_fds(pid: int) -> int:
     return len(os.listdir(f"/proc/{pid}/fd"))
 
