@@ -1,44 +1,46 @@
 """How often each basket rule names the garment under the grasp point, per luminance bin, on a dataset's frames.
 
 ``python -m bench.category_decision [--checkpoint CKPT] [--data data/cell_val]`` runs the model on every
-frame, takes the depth-optimal grasp pixel the loop would (candidates, clearance and all; the whole
-frame, as the dataset has no served region), and scores each rule against the true category under
-that pixel: the paper's largest class, and ``instance_class`` at several radii (0: the whole
-connected garment region). Frames whose pixel lies on background in truth are left out (no rule
-can be right there). Run on the validation set, it is where ``protocol.decision_radius_m`` is
+frame, takes the depth-optimal grasp pixel the loop would (``graspall.grasp.plan_grasp``: candidates,
+clearance and all; the whole frame, as the dataset has no served region), and scores each rule
+against the true category under that pixel: the paper's largest class, ``instance_class`` at several
+radii (0: the whole connected garment region), and the closer look at several window sides. Frames
+whose pixel lies on background in truth are left out (no rule can be right there). Run on the
+validation set, it is where ``protocol.decision_radius_m`` and ``protocol.closer_look_m`` are
 chosen; saves bench/results/category_decision.json.
 """
 from __future__ import annotations
 
 import argparse
+from typing import Callable
 
 import numpy as np
-import torch
 
 from bench.report import report
 from graspall import DEFAULT_CHECKPOINT
 from graspall.dataset import MiggDataset
-from graspall.grasp import NoGraspError, depth_optimal, instance_class
-from graspall.model import load_model
+from graspall.grasp import Window, plan_grasp
+from graspall.hal import Observation
 from graspall.protocol import TrialProtocol, bin_label, bin_of
-from graspall.segmenter import predict_logits
+from graspall.segmenter import ModelSegmenter
 
 RADII_M = (0.0, 0.03, 0.06, 0.1, 0.15)
+LOOKS_M = (0.4, 0.55, 0.7)  # closer-look window sides tried (at the default radius)
 
 
-def decisions(pred: np.ndarray, depth: np.ndarray, K: np.ndarray, protocol: TrialProtocol) -> tuple[tuple[int, int], dict] | None:
-    """The depth-optimal pixel of one predicted mask and each rule's class there; None when nothing is seen."""
-    garment = (pred > 0) & (depth > 0)
-    if not garment.any():
+def decisions(pred: np.ndarray, depth: np.ndarray, K: np.ndarray, protocol: TrialProtocol,
+              look: Callable[[Window], np.ndarray]) -> tuple[tuple[int, int], dict] | None:
+    """The loop's grasp pixel on one predicted mask and each rule's class there; None when nothing is seen."""
+    def plan(radius_m: float, look_m: float = 0.0):
+        return plan_grasp(pred, pred, depth, float(K[0, 0]), protocol.strategy, protocol.k, protocol.clearance_m,
+                          radius_m, look_m, look)
+    g = plan(protocol.decision_radius_m)
+    if g is None:
         return None
-    clearance_px = protocol.clearance_m * K[0, 0] / float(np.median(depth[garment]))
-    try:
-        g = depth_optimal(pred, depth, protocol.k, clearance_px)
-    except NoGraspError:
-        return None
-    px_per_m = K[0, 0] / float(depth[g.v, g.u])
-    rules = {"largest class": g.class_id}
-    rules.update({f"instance, {r:g} m": instance_class(pred, g.u, g.v, r * px_per_m) for r in RADII_M})
+    rules = {"largest class": g.region_class_id}
+    rules.update({f"instance, {r:g} m": plan(r).class_id for r in RADII_M})
+    rules.update({f"closer look {s:g} m, instance {protocol.decision_radius_m:g} m":
+                  plan(protocol.decision_radius_m, s).class_id for s in LOOKS_M})
     return (g.u, g.v), rules
 
 
@@ -49,19 +51,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", default="bench/results/category_decision.json")
     args = ap.parse_args(argv)
-    torch.set_num_threads(args.threads)
-    model, cfg, _ = load_model(args.checkpoint)
+    segmenter = ModelSegmenter(args.checkpoint, threads=args.threads)
     protocol = TrialProtocol()
     labels = [bin_label(protocol.bins, i) for i in range(len(protocol.bins))]
     counts: dict[str, dict[str, list[int]]] = {b: {} for b in labels + ["all"]}
     for group in MiggDataset(args.data, "all").groups():
         K = np.array(group.meta["camera"]["intrinsics"])
-        with torch.no_grad():
-            preds = predict_logits(model, group.rgb, [group.depth] * len(group.rgb), cfg.model.input_size,
-                                   cfg.model.depth_scale_m, cfg.train.depth_enhance).argmax(1).numpy().astype(np.uint8)
-        for lum, pred in zip(group.luminance, preds):
+        for rgb, lum in zip(group.rgb, group.luminance):
             b = bin_of(lum, protocol.bins)
-            found = decisions(pred, group.depth, K, protocol) if b is not None else None
+            # The segmenter reads only the frames; the camera pose does not enter the decision.
+            obs = Observation(rgb, group.depth.astype(np.float32), K, np.eye(4), 0.0)
+            pred = segmenter.segment(obs)
+            found = (decisions(pred, group.depth, K, protocol, lambda w, obs=obs: segmenter.segment(obs, w))
+                     if b is not None else None)
             if found is None:
                 continue
             (u, v), rules = found

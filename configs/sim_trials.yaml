@@ -12,6 +12,7 @@ protocol:                # graspall/protocol.py: the same object run_real.py and
   retry_exclusion_m: 0.05
   clearance_m: 0.04      # depth-optimal candidates this far from other garments (0 = the paper's search)
   decision_radius_m: 0.06 # the basket: majority class of the grasped garment within this radius of the point
+  closer_look_m: 0.0     # > 0: vote on a second segmentation of a window this wide around the point (off: measured worse)
 seed: 10000
 settle_after_place_s: 0.6
 rail:

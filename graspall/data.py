@@ -3,6 +3,11 @@
 Every group becomes K RGB images, one depth encoding, one semantic mask and the Canny map
 of its brightest image (the structural target S_can), all already resized, so a training
 step only indexes arrays. 300 scenes at 128 x 128 take ~120 MB.
+
+Training with random crops (``train.crop_min`` < 1) also keeps the frames at their own size
+(``Frames``, ~1.5 GB for 800 scenes of 256 x 256): each crop goes through the same ``prepare`` as
+a whole frame does at inference, so a crop's depth is encoded about its own median, as the grasp
+loop's closer look sees it.
 """
 from __future__ import annotations
 
@@ -20,6 +25,34 @@ from graspall.model.inputs import prepare, to_tensors
 
 
 @dataclass
+class Frames:
+    """A split's frames at their own size, for crops cut before the resize to the model's size."""
+    rgb: np.ndarray  # (S, K, H, W, 3) uint8, level 0 brightest
+    depth: np.ndarray  # (S, H, W) float32 metres
+    semantic: np.ndarray  # (S, H, W) uint8
+    size: int  # the model's input size
+    depth_scale_m: float
+    canny: tuple[int, int]
+    depth_enhance: bool
+
+    def crop(self, s: int, levels: tuple[int, ...], box: tuple[int, int, int]) -> tuple[list, np.ndarray, np.ndarray]:
+        """Levels ``levels`` of scene ``s`` cut to ``box`` (y0, x0, side), each as ``prepare`` makes it."""
+        y0, x0, side = box
+        win = (slice(y0, y0 + side), slice(x0, x0 + side))
+        depth = self.depth[s][win]
+        frames = [prepare(self.rgb[s, lvl][win], depth, self.size, self.depth_scale_m, self.depth_enhance)
+                  for lvl in levels]
+        sem = cv2.resize(self.semantic[s][win], (self.size, self.size), interpolation=cv2.INTER_NEAREST)
+        return frames, frames[0][1], sem
+
+
+def random_box(rng: np.random.Generator, h: int, w: int, crop_min: float) -> tuple[int, int, int]:
+    """A square (y0, x0, side) whose side is a uniform fraction in [crop_min, 1] of the shorter frame side."""
+    side = int(round(min(h, w) * rng.uniform(crop_min, 1.0)))
+    return int(rng.integers(h - side + 1)), int(rng.integers(w - side + 1)), side
+
+
+@dataclass
 class GroupArrays:
     rgb: np.ndarray  # (S, K, s, s, 3) uint8, level 0 brightest
     depth: np.ndarray  # (S, 2, s, s) float32 (graspall.model.inputs encoding)
@@ -28,37 +61,66 @@ class GroupArrays:
     luminance: np.ndarray  # (S, K) of the full-size images
     scenes: np.ndarray  # (S,) scene indices
     categories: list[str]
+    frames: Frames | None = None  # kept only for training with crops
 
     def __len__(self) -> int:
         return len(self.scenes)
 
-    def batch(self, rng: np.random.Generator, size: int, flip: bool) -> dict[str, torch.Tensor]:
-        """A random batch of (scene, level) pairs with the targets GraspALL needs."""
+    def batch(self, rng: np.random.Generator, size: int, flip: bool, transpose: bool = False,
+              crop_min: float = 1.0) -> dict[str, torch.Tensor]:
+        """A random batch of (scene, level) pairs with the targets GraspALL needs.
+
+        ``flip`` mirrors each pair left-right and up-down at random, ``transpose`` swaps its axes at
+        random (with both, every right-angle turn), ``crop_min`` < 1 cuts each from a random square
+        of the frame (needs ``frames``). The random draws of a setting that is off are not made, so
+        older configs sample exactly as they did.
+        """
         s = rng.integers(len(self), size=size)
         lvl = rng.integers(self.rgb.shape[1], size=size)
-        rgb, rgb_max = self.rgb[s, lvl], self.rgb[s, 0]
-        depth, sem, canny = self.depth[s], self.semantic[s], self.canny[s]
-        if flip:
-            for horizontal in (True, False):
-                for i in np.flatnonzero(rng.random(size) < 0.5):
-                    w = slice(None, None, -1)
-                    hw = (slice(None), w) if horizontal else (w,)  # flip W or H of an (H, W, ...) image
-                    for arr, idx in ((rgb, hw), (rgb_max, hw), (sem, hw), (canny, hw), (depth, (slice(None),) + hw)):
-                        arr[i] = arr[i][idx].copy()
+        if crop_min < 1.0:
+            rgb, rgb_max, depth, sem, canny = self._cropped(rng, s, lvl, crop_min)
+        else:
+            rgb, rgb_max = self.rgb[s, lvl], self.rgb[s, 0]
+            depth, sem, canny = self.depth[s], self.semantic[s], self.canny[s]
+        moves = [(True, "flip"), (False, "flip")] * flip + [(None, "transpose")] * transpose
+        for axis, _ in moves:
+            for i in np.flatnonzero(rng.random(size) < 0.5):
+                if axis is None:  # swap H and W of every (H, W, ...) image and the (2, H, W) depth
+                    for arr in (rgb, rgb_max, sem, canny):
+                        arr[i] = np.swapaxes(arr[i], 0, 1).copy()
+                    depth[i] = np.swapaxes(depth[i], 1, 2).copy()
+                    continue
+                w = slice(None, None, -1)
+                hw = (slice(None), w) if axis else (w,)  # flip W or H of an (H, W, ...) image
+                for arr, idx in ((rgb, hw), (rgb_max, hw), (sem, hw), (canny, hw), (depth, (slice(None),) + hw)):
+                    arr[i] = arr[i][idx].copy()
         rgb_t, depth_t = to_tensors(rgb, depth)
         rgb_max_t, _ = to_tensors(rgb_max, depth)
         return {"rgb": rgb_t, "depth": depth_t, "rgb_max": rgb_max_t,
                 "canny_max": torch.from_numpy(canny[:, None].astype(np.float32)),
                 "semantic": torch.from_numpy(sem.astype(np.int64))}
 
+    def _cropped(self, rng: np.random.Generator, scenes: np.ndarray, levels: np.ndarray, crop_min: float):
+        if self.frames is None:
+            raise ValueError("train.crop_min < 1 needs the frames at their own size: load_groups(..., keep_frames=True)")
+        f = self.frames
+        h, w = f.semantic.shape[1:]
+        rgb, rgb_max, depth, sem, canny = [], [], [], [], []
+        for s, lvl in zip(scenes, levels):
+            frames, enc, cut = f.crop(int(s), (int(lvl), 0), random_box(rng, h, w, crop_min))
+            rgb.append(frames[0][0]), rgb_max.append(frames[1][0]), depth.append(enc), sem.append(cut)
+            canny.append((cv2.Canny(grey(frames[1][0]), *f.canny) > 0).astype(np.uint8))
+        return np.stack(rgb), np.stack(rgb_max), np.stack(depth), np.stack(sem), np.stack(canny)
+
 
 def load_groups(root: str | Path, split: str, size: int, depth_scale_m: float, canny: tuple[int, int],
-                depth_enhance: bool = False, progress: bool = True) -> GroupArrays:
-    """Read a split of a dataset folder into arrays at ``size`` x ``size``."""
+                depth_enhance: bool = False, progress: bool = True, keep_frames: bool = False) -> GroupArrays:
+    """Read a split of a dataset folder into arrays at ``size`` x ``size`` (and ``Frames`` with ``keep_frames``)."""
     ds = MiggDataset(root, split)
     if len(ds.scenes) == 0:
         raise ValueError(f"{root}: split '{split}' has no scenes")
     rgbs, depths, sems, edges, lums = [], [], [], [], []
+    full: tuple[list, list, list] = ([], [], [])
     for group in tqdm(ds.groups(), total=len(ds.scenes), desc=f"loading {split}", disable=not progress):
         order = np.argsort(group.luminance)[::-1]  # brightest first, whatever the files' order
         frames = [prepare(group.rgb[i], group.depth, size, depth_scale_m, depth_enhance) for i in order]
@@ -67,5 +129,10 @@ def load_groups(root: str | Path, split: str, size: int, depth_scale_m: float, c
         sems.append(cv2.resize(group.semantic, (size, size), interpolation=cv2.INTER_NEAREST))
         edges.append((cv2.Canny(grey(frames[0][0]), *canny) > 0).astype(np.uint8))
         lums.append(np.asarray(group.luminance)[order])
+        if keep_frames:
+            for keep, arr in zip(full, (np.stack([group.rgb[i] for i in order]), group.depth, group.semantic)):
+                keep.append(arr)
+    frames = (Frames(np.stack(full[0]), np.stack(full[1]).astype(np.float32), np.stack(full[2]), size, depth_scale_m,
+                     canny, depth_enhance) if keep_frames else None)
     return GroupArrays(np.stack(rgbs), np.stack(depths), np.stack(sems), np.stack(edges), np.stack(lums),
-                       np.array([m["index"] for m in ds.scenes]), ds.categories)
+                       np.array([m["index"] for m in ds.scenes]), ds.categories, frames)

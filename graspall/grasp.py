@@ -4,12 +4,15 @@
 it nearest the camera; of those, the one nearest the centre of the class region's
 minimum-area rectangle. ``geometric_centre`` is the baseline it improves on: the centre
 of that rectangle itself, wherever it falls. ``instance_class`` decides the basket from
-the garment under the chosen pixel (ours; the paper uses the largest class). ``deproject``
-turns the chosen pixel into a 3-D point in the arm's base frame.
+the garment under the chosen pixel (ours; the paper uses the largest class), ``plan_grasp``
+puts the two together the way the grasp loop does, with an optional closer look (the
+segmenter run again on a window around the chosen pixel). ``deproject`` turns the chosen
+pixel into a 3-D point in the arm's base frame.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -25,9 +28,10 @@ class NoGraspError(ValueError):
 class GraspPixel:
     u: int  # column
     v: int  # row
-    class_id: int  # the chosen class c*, the region the point was searched in
+    class_id: int  # the chosen class c*, the region the point was searched in (plan_grasp: the basket's class)
     region_px: int  # |Omega_c*|
     centre: tuple[float, float]  # (u, v) of the minimum-area rectangle's centre
+    region_class_id: int | None = None  # plan_grasp: c*, the paper's basket, kept where class_id is the held one
 
 
 def _largest_class(mask: np.ndarray, valid: np.ndarray) -> tuple[int, np.ndarray]:
@@ -118,6 +122,46 @@ def instance_class(mask: np.ndarray, u: int, v: int, radius_px: float = 0.0) -> 
     counts = np.bincount(mask[voters].ravel())
     counts[0] = 0
     return int(np.argmax(counts))  # ties go to the lower class id, deterministically
+
+
+Window = tuple[int, int, int]  # (row0, col0, side) of a square inside the frame
+
+
+def look_window(u: int, v: int, side_px: float, shape: tuple[int, int]) -> Window:
+    """The square of ``side_px`` (at least 16 px, at most the frame) centred on (u, v), moved inside the frame."""
+    h, w = shape
+    side = int(np.clip(round(side_px), 16, min(h, w)))
+    return (int(np.clip(v - side // 2, 0, h - side)), int(np.clip(u - side // 2, 0, w - side)), side)
+
+
+def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: float, strategy: str, k: int,
+               clearance_m: float, decision_radius_m: float, closer_look_m: float = 0.0,
+               look: Callable[[Window], np.ndarray] | None = None) -> GraspPixel | None:
+    """The grasp pixel searched in ``searched`` and the basket class of the garment under it; None if none.
+
+    ``seen`` is the whole frame's segmentation (the grasped garment may run past the searched
+    region), ``fx`` the focal length in pixels that turns metres at the garments' depth into
+    pixels. With ``closer_look_m`` > 0 and a ``look`` (window -> that window's segmentation),
+    the class is voted on a second segmentation of a square that many metres wide around the
+    pixel: the network sees the grasped garment at up to twice the size. Off every garment (the
+    centre strategy's pixel can be), the class stays the searched region's.
+    """
+    garment = (searched > 0) & (searched != 255) & (depth > 0)
+    clearance_px = clearance_m * fx / float(np.median(depth[garment])) if garment.any() and clearance_m > 0 else 0.0
+    try:
+        g = choose(strategy, searched, depth, k, clearance_px)
+    except NoGraspError:
+        return None
+    d = float(depth[g.v, g.u])
+    px_per_m = fx / d if d > 0 else 0.0
+    mask, u, v = seen, g.u, g.v
+    if closer_look_m > 0 and look is not None and px_per_m > 0:
+        r0, c0, side = look_window(g.u, g.v, closer_look_m * px_per_m, seen.shape)
+        mask, u, v = look((r0, c0, side)), g.u - c0, g.v - r0
+        if mask.shape != (side, side):
+            raise ValueError(f"the closer look returned a {mask.shape} mask for a {side} x {side} window")
+    held = instance_class(mask, u, v, decision_radius_m * px_per_m)
+    return replace(g, class_id=g.class_id if held is None else held, region_class_id=g.class_id)
 
 
 def deproject(u: float, v: float, depth_m: float, intrinsics: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:

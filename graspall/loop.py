@@ -7,12 +7,12 @@ not judge success: the world (sim) or an operator (real) does, through ``on_atte
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 import numpy as np
 
-from graspall.grasp import GraspPixel, NoGraspError, choose, deproject, instance_class
+from graspall.grasp import GraspPixel, Window, deproject, plan_grasp
 from graspall.hal import Observation, Robot
 from graspall.imaging import luminance
 from graspall.protocol import TrialProtocol, validate_protocol
@@ -22,8 +22,9 @@ NOTHING_SEEN = "the segmentation shows no garment to grasp"
 
 
 class Segmenter(Protocol):
-    def segment(self, observation: Observation) -> np.ndarray:
-        """(H, W) uint8 class ids, 0 = background, 1..K the loop's class names."""
+    def segment(self, observation: Observation, window: Window | None = None) -> np.ndarray:
+        """(H, W) uint8 class ids, 0 = background, 1..K the loop's class names; with ``window``
+        (row0, col0, side), the segmentation of that square of the frame alone (the closer look)."""
 
 
 @dataclass
@@ -87,30 +88,21 @@ class GraspLoop:
 
         The grasp's ``class_id`` is the category of the garment under its pixel (``instance_class``
         within ``protocol.decision_radius_m``, over the whole segmentation, where the garment may run
-        beyond the workspace), or the searched region's class where the pixel is off every garment
-        (the centre strategy's can be).
+        beyond the workspace, or over the closer look's with ``protocol.closer_look_m``), or the
+        searched region's class where the pixel is off every garment (the centre strategy's can be).
         """
-        seen = mask = self.segmenter.segment(obs)
-        if mask.shape != obs.depth.shape:
-            raise ValueError(f"segmenter returned a {mask.shape} mask for a {obs.depth.shape} frame")
+        seen = self.segmenter.segment(obs)
+        if seen.shape != obs.depth.shape:
+            raise ValueError(f"segmenter returned a {seen.shape} mask for a {obs.depth.shape} frame")
         points = base_points(obs)
         keep = workspace_mask(obs.depth, points, self.robot.workspace)
         pr = self.protocol
         for p in self._failed_points:
             keep &= np.linalg.norm(points - p, axis=-1) > pr.retry_exclusion_m
-        mask = np.where(keep, mask, 0).astype(np.uint8)
-        garment = (mask > 0) & (mask != 255) & (obs.depth > 0)
-        # Metres to pixels at the garments' distance from the camera.
-        clearance_px = (pr.clearance_m * obs.intrinsics[0, 0] / float(np.median(obs.depth[garment]))
-                        if garment.any() and pr.clearance_m > 0 else 0.0)
-        try:
-            g = choose(pr.strategy, mask, obs.depth, pr.k, clearance_px)
-        except NoGraspError:
-            return mask, None
-        depth = float(obs.depth[g.v, g.u])
-        radius_px = pr.decision_radius_m * obs.intrinsics[0, 0] / depth if depth > 0 else 0.0
-        held = instance_class(seen, g.u, g.v, radius_px)
-        return mask, g if held is None else replace(g, class_id=held)
+        mask = np.where(keep, seen, 0).astype(np.uint8)
+        g = plan_grasp(seen, mask, obs.depth, float(obs.intrinsics[0, 0]), pr.strategy, pr.k, pr.clearance_m,
+                       pr.decision_radius_m, pr.closer_look_m, lambda window: self.segmenter.segment(obs, window))
+        return mask, g
 
     def attempt(self, index: int = 0) -> Attempt:
         """One attempt. When the segmentation shows nothing to grasp, the attempt has no basket and

@@ -5,7 +5,7 @@ basket; an attempt succeeds when the garment of the target category is placed in
 category's basket; 15 attempts per luminance bin (0-40, 40-80, 80-120), 3 rounds. The
 loop's own settings (grasp strategy, candidate count, approach height, the exclusion
 around a failed point, the clearance from other garments, the radius the basket is
-voted over) are part of it, so a trial
+voted over, the closer look) are part of it, so a trial
 run over the bridge is the same trial as one in the simulator: the sim twin sends this
 object whole and the client rebuilds it with ``protocol_from_dict``.
 """
@@ -32,6 +32,9 @@ class TrialProtocol:
     # The basket: the majority class of the garment under the grasp pixel, over its pixels within this
     # radius of it (ours; the paper takes the largest class in the frame). 0 = the whole connected region.
     decision_radius_m: float = 0.06
+    # The closer look (ours): the class is voted on a second segmentation of a square this many metres
+    # wide around the grasp point, the garment seen larger. 0 = off (vote on the first look).
+    closer_look_m: float = 0.0
 
 
 def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtocol:
@@ -51,6 +54,8 @@ def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtoco
     require(0 <= p.clearance_m <= 0.15, f"{where}.clearance_m", f"must be in [0, 0.15] m, got {p.clearance_m}")
     require(0 <= p.decision_radius_m <= 1.0, f"{where}.decision_radius_m",
             f"must be in [0, 1] m (0 = the whole garment region), got {p.decision_radius_m}")
+    require(p.closer_look_m == 0 or 0.1 <= p.closer_look_m <= 3.0, f"{where}.closer_look_m",
+            f"must be 0 (off) or in [0.1, 3] m, got {p.closer_look_m}")
     return p
 
 

@@ -7,6 +7,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from graspall.grasp import Window
 from graspall.hal import Observation
 from graspall.model import CheckpointError, load_model
 from graspall.model.inputs import prepare, to_tensors
@@ -44,7 +45,11 @@ class ModelSegmenter:
         # model id (1..K) -> loop id (1..len(names)); background stays 0
         self.to_loop = np.array([0] + [names.index(c) + 1 for c in self.categories], dtype=np.uint8)
 
-    def segment(self, observation: Observation) -> np.ndarray:
-        logits = predict_logits(self.model, [observation.rgb], [observation.depth], self.cfg.model.input_size,
+    def segment(self, observation: Observation, window: Window | None = None) -> np.ndarray:
+        rgb, depth = observation.rgb, observation.depth
+        if window is not None:  # the closer look: the square alone, at the network's input size
+            r0, c0, side = window
+            rgb, depth = rgb[r0:r0 + side, c0:c0 + side], depth[r0:r0 + side, c0:c0 + side]
+        logits = predict_logits(self.model, [rgb], [depth], self.cfg.model.input_size,
                                 self.cfg.model.depth_scale_m, self.depth_enhance)
         return self.to_loop[logits[0].argmax(0).numpy()]

@@ -152,7 +152,8 @@ def train(cfg: ExperimentConfig, data: GroupArrays, out: Path, progress: bool = 
         for group in opt.param_groups:
             group["lr"] = learning_rate(step, cfg)
         batch = {k: (v.contiguous(memory_format=torch.channels_last) if v.ndim == 4 else v)
-                 for k, v in data.batch(rng, cfg.train.batch_size, cfg.train.flip).items()}
+                 for k, v in data.batch(rng, cfg.train.batch_size, cfg.train.flip,
+                                            cfg.train.transpose, cfg.train.crop_min).items()}
         losses = model.losses(batch)
         if not torch.isfinite(losses["total"]):
             raise FloatingPointError(f"step {step}: loss is {float(losses['total'])}; lower train.lr")
@@ -206,7 +207,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg.validate()
         out = Path(args.out or Path("runs") / Path(args.config).stem)
         data = load_groups(args.data, "train", cfg.model.input_size, cfg.model.depth_scale_m,
-                           (cfg.model.canny_low, cfg.model.canny_high), cfg.train.depth_enhance, not args.quiet)
+                           (cfg.model.canny_low, cfg.model.canny_high), cfg.train.depth_enhance, not args.quiet,
+                           keep_frames=cfg.train.crop_min < 1.0)
         val = (load_groups(args.val, "all", cfg.model.input_size, cfg.model.depth_scale_m,
                            (cfg.model.canny_low, cfg.model.canny_high), cfg.train.depth_enhance, not args.quiet)
                if args.val else None)

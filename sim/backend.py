@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from graspall.grasp import Window
 from graspall.hal import Observation, PickResult, carriage_for, PlaceResult, Robot, RobotError, StoppedError, UnknownBasketError
 from graspall.imaging import GREY_WEIGHTS, depth_to_mm, mm_to_depth
 from sim.depth_sensor import apply_depth_noise
@@ -271,5 +272,9 @@ class OracleSegmenter:
     def __init__(self, robot: SimRobot):
         self.robot = robot
 
-    def segment(self, observation: Observation) -> np.ndarray:
-        return self.robot.oracle_mask()
+    def segment(self, observation: Observation, window: Window | None = None) -> np.ndarray:
+        mask = self.robot.oracle_mask()
+        if window is None:
+            return mask
+        r0, c0, side = window
+        return mask[r0:r0 + side, c0:c0 + side]

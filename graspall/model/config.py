@@ -88,6 +88,8 @@ class TrainConfig:
     checkpoint_every: int = 500  # steps between resumable checkpoints
     log_every: int = 25  # steps between CSV rows
     flip: bool = True  # random horizontal/vertical flips, the same for the whole group
+    transpose: bool = False  # random transposes: with the flips, all 8 right-angle turns and mirrors
+    crop_min: float = 1.0  # random square crops of this fraction of the frame side up to the whole (1 = none)
     depth_enhance: bool = False  # TSD-En on the depth input (Suppl. Sec. 5)
     threads: int = 2  # torch CPU threads
 
@@ -101,4 +103,6 @@ class ExperimentConfig:
         self.model.validate()
         if self.train.steps < 1 or self.train.batch_size < 1:
             raise ConfigError("train.steps and train.batch_size must be at least 1")
+        if not 0.2 <= self.train.crop_min <= 1.0:
+            raise ConfigError(f"train.crop_min: {self.train.crop_min} must be in [0.2, 1] (a fraction of the frame side)")
         return self

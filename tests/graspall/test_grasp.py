@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from graspall.grasp import NoGraspError, choose, deproject, depth_optimal, geometric_centre, instance_class
+from graspall.grasp import (NoGraspError, choose, deproject, depth_optimal, geometric_centre, instance_class,
+                            look_window, plan_grasp)
 
 
 def _scene():
@@ -125,3 +126,34 @@ def test_a_touching_neighbour_outvotes_the_garment_only_near_their_border():
     assert instance_class(mask, 20, 30) == 1  # the whole region's vote: the neighbour wins
     assert instance_class(mask, 20, 30, radius_px=10) == 5  # the jaw's surroundings: the garment under it
     assert instance_class(mask, 80, 30, radius_px=10) == 1
+
+
+def test_the_closer_look_decides_the_basket_on_its_own_segmentation_of_the_window():
+    mask = np.zeros((100, 100), np.uint8)
+    depth = np.full((100, 100), 1.0, np.float32)
+    mask[40:60, 40:60] = 3  # the first look calls the garment class 3
+    windows = []
+
+    def look(window):
+        windows.append(window)
+        r0, c0, side = window
+        closer = np.zeros((side, side), np.uint8)
+        closer[40 - r0:60 - r0, 40 - c0:60 - c0] = 7  # seen larger, it is class 7
+        return closer
+
+    first = plan_grasp(mask, mask, depth, 100.0, "depth-optimal", 50, 0.0, 0.06)
+    assert first.class_id == 3 and first.region_class_id == 3
+    closer = plan_grasp(mask, mask, depth, 100.0, "depth-optimal", 50, 0.0, 0.06, closer_look_m=0.4, look=look)
+    assert closer.class_id == 7 and closer.region_class_id == 3 and (closer.u, closer.v) == (first.u, first.v)
+    (r0, c0, side), = windows
+    assert side == 40 and r0 <= closer.v < r0 + side and c0 <= closer.u < c0 + side  # 0.4 m at 100 px/m
+    with pytest.raises(ValueError, match="closer look"):
+        plan_grasp(mask, mask, depth, 100.0, "depth-optimal", 50, 0.0, 0.06, 0.4, lambda w: np.zeros((5, 5), np.uint8))
+    assert plan_grasp(np.zeros_like(mask), np.zeros_like(mask), depth, 100.0, "depth-optimal", 50, 0.0, 0.06) is None
+
+
+def test_a_look_window_stays_inside_the_frame():
+    assert look_window(2, 3, 40, (100, 120)) == (0, 0, 40)
+    assert look_window(119, 99, 40, (100, 120)) == (60, 80, 40)
+    assert look_window(60, 50, 500, (100, 120)) == (0, 10, 100)  # never larger than the frame
+    assert look_window(60, 50, 3, (100, 120))[2] == 16

@@ -34,6 +34,31 @@ def test_loading_keeps_groups_brightest_first_with_edges(arrays):
     assert arrays.canny.max() == 1 and set(np.unique(arrays.semantic)) >= {0}
 
 
+def test_crops_and_turns_keep_images_and_labels_together(tiny_dataset):
+    g = load_groups(tiny_dataset, "train", 32, 0.1, (50, 150), progress=False, keep_frames=True)
+    # The whole frame as a crop is the whole-frame array: one path from frame to network input.
+    frames, depth, sem = g.frames.crop(1, (2, 0), (0, 0, 64))
+    assert np.array_equal(frames[0][0], g.rgb[1, 2]) and np.array_equal(depth, g.depth[1])
+    assert np.array_equal(sem, g.semantic[1])
+    # Paint each scene's garments a colour no background has, then check every augmented sample
+    # still has its labels under that colour.
+    for s in range(len(g)):
+        garment = g.frames.semantic[s] > 0
+        g.frames.rgb[s][:, garment] = (255, 0, 255)
+        g.frames.rgb[s][:, ~garment] = (0, 255, 0)
+    b = g.batch(np.random.default_rng(0), 24, flip=True, transpose=True, crop_min=0.4)
+    assert b["rgb"].shape == (24, 3, 32, 32) and b["depth"].shape == (24, 2, 32, 32)
+    magenta = (b["rgb"][:, 0] > 0.9) & (b["rgb"][:, 1] < 0.1)
+    agree = (magenta == (b["semantic"] > 0)).float().mean()
+    assert agree > 0.97, agree  # (resampling blurs the borders a little)
+    assert b["semantic"].gt(0).any()
+    plain = load_groups(tiny_dataset, "train", 32, 0.1, (50, 150), progress=False)
+    with pytest.raises(ValueError, match="keep_frames"):
+        plain.batch(np.random.default_rng(0), 4, flip=False, crop_min=0.5)
+    with pytest.raises(ConfigError, match="crop_min"):
+        ExperimentConfig(train=TrainConfig(crop_min=0.05)).validate()
+
+
 def test_a_short_training_run_lowers_the_loss(arrays, tmp_path):
     final = train(small_experiment(60), arrays, tmp_path / "run", progress=False)
     rows = list(csv.DictReader((tmp_path / "run" / "log.csv").open()))
@@ -109,5 +134,7 @@ def test_the_segmenter_maps_model_classes_onto_the_loops(arrays, tiny_dataset, t
     rgb = np.zeros((48, 64, 3), np.uint8)
     mask = seg.segment(Observation(rgb, np.full((48, 64), 1.8, np.float32), np.eye(3), np.eye(4), 0.0))
     assert mask.shape == (48, 64) and mask.dtype == np.uint8
+    assert seg.segment(Observation(rgb, np.full((48, 64), 1.8, np.float32), np.eye(3), np.eye(4), 0.0),
+                       window=(8, 20, 40)).shape == (40, 40)  # the closer look: the window alone
     with pytest.raises(CheckpointError, match="no basket"):
         ModelSegmenter(final, class_names=cats[1:])
