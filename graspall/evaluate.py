@@ -25,7 +25,8 @@ import torch
 
 from graspall.config import ConfigError
 from graspall.dataset import DatasetError, MiggDataset, atomic_write_json
-from graspall.model import CheckpointError, count_parameters, load_model
+from graspall.export import OnnxModel, load_predictor
+from graspall.model import CheckpointError, count_parameters
 from graspall.segmenter import predict_logits
 
 LUMINANCE_BINS = ((0, 30), (30, 60), (60, 90), (90, 120), (120, 256))
@@ -122,7 +123,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     """Scores for the report, and the raw material of the figures (one group's predictions).
 
     ``bins``: (low, high) luminance ranges for ``miou_by_luminance`` (default: the paper's Table 1 bins)."""
-    model, cfg, payload = load_model(checkpoint)
+    model, cfg, payload = load_predictor(checkpoint)
     ds = MiggDataset(data, split)
     if not ds.scenes:
         raise DatasetError(f"{data}: split '{split}' has no scenes")
@@ -186,8 +187,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
         "iou_by_luminance_and_category": {
             b: {n: (None if np.isnan(v) else round(100 * float(v), 2)) for n, v in zip(names, iou_per_class(c))}
             for b, c in per_bin.items() if c.sum()},
-        "parameters": count_parameters(model), "parameters_with_training_parts": count_parameters(model, False),
-        "flops": flops(model, cfg.model.input_size), "input_size": cfg.model.input_size,
+        **_size_of(model, cfg.model.input_size), "input_size": cfg.model.input_size,
         "cpu": frames_per_second(model, cfg, runs=fps_runs),
     }
     if corruptions:
@@ -196,8 +196,25 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     return result, {"figure": figure, "model": model, "names": names}
 
 
+def _size_of(model, size: int) -> dict:
+    """Parameters and FLOPs of a torch model; an ONNX one has only its graph's weights (its training parts were
+    never exported, and torch cannot count its operations)."""
+    if isinstance(model, OnnxModel):
+        n = model.parameters_count()
+        return {"parameters": n, "parameters_with_training_parts": None, "flops": None, "runtime": "onnxruntime"}
+    return {"parameters": count_parameters(model), "parameters_with_training_parts": count_parameters(model, False),
+            "flops": flops(model, size), "runtime": "torch"}
+
+
 def _interval(ci: list[float] | None) -> str:
     return "-" if ci is None else f"{ci[0]:.1f}-{ci[1]:.1f}"
+
+
+def _size_line(result: dict) -> str:
+    if result.get("flops") is None:  # an ONNX model
+        return f"Parameters {result['parameters']:,} in the exported graph; "
+    return (f"Parameters {result['parameters']:,} at inference ({result['parameters_with_training_parts']:,} with "
+            f"training-only parts); {result['flops'] / 1e9:.2f} GFLOPs at {result['input_size']} x {result['input_size']}; ")
 
 
 def markdown(result: dict) -> str:
@@ -212,10 +229,8 @@ def markdown(result: dict) -> str:
              "| images | " + " | ".join(str(result["images_by_luminance"][b]) for b in bins) + f" | {result['images']} |", "",
              "| category | " + " | ".join(result["iou_by_category"]) + " |", "|---" * (len(result["iou_by_category"]) + 1) + "|",
              "| IoU (%) | " + " | ".join("-" if v is None else f"{v:.1f}" for v in result["iou_by_category"].values()) + " |", "",
-             f"Parameters {result['parameters']:,} at inference ({result['parameters_with_training_parts']:,} with "
-             f"training-only parts); {result['flops'] / 1e9:.2f} GFLOPs at {result['input_size']} x {result['input_size']}; "
-             f"{result['cpu']['median_ms']} ms per 256 x 256 frame ({result['cpu']['fps']} FPS, "
-             f"{result['cpu']['threads']} CPU threads)."]
+             _size_line(result) + f"{result['cpu']['median_ms']} ms per 256 x 256 frame ({result['cpu']['fps']} FPS, "
+             f"{result['cpu']['threads']} CPU threads, {result.get('runtime', 'torch')})."]
     if "corruption" in result:
         cor = result["corruption"]
         lines += ["", "| corruption (luminance 30-120) | clean | " + " | ".join(k for k in cor if k != "clean") + " |",

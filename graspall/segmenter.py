@@ -1,4 +1,7 @@
-"""A trained checkpoint as the grasp loop's segmenter: one RGB-D frame in, a class-id mask at frame size out."""
+"""A trained checkpoint as the grasp loop's segmenter: one RGB-D frame in, a class-id mask at frame size out.
+
+The checkpoint may be an exported ``.onnx`` file (``graspall.export``): it then runs in ONNX Runtime.
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,7 +12,7 @@ import torch.nn.functional as F
 
 from graspall.grasp import Window
 from graspall.hal import Observation
-from graspall.model import CheckpointError, load_model
+from graspall.model import CheckpointError
 from graspall.model.inputs import prepare, to_tensors
 
 
@@ -31,12 +34,13 @@ class ModelSegmenter:
 
     def __init__(self, checkpoint: str | Path, class_names: list[str] | None = None, depth_enhance: bool | None = None,
                  threads: int | None = None):
-        self.model, self.cfg, payload = load_model(checkpoint)
+        from graspall.export import load_predictor  # a .pt checkpoint, or an exported .onnx (ONNX Runtime)
+        if threads:
+            torch.set_num_threads(threads)
+        self.model, self.cfg, payload = load_predictor(checkpoint, threads)
         self.categories: list[str] = payload["categories"]
         self.path = Path(checkpoint)
         self.depth_enhance = self.cfg.train.depth_enhance if depth_enhance is None else depth_enhance
-        if threads:
-            torch.set_num_threads(threads)
         names = self.categories if class_names is None else list(class_names)
         unknown = [c for c in self.categories if c not in names]
         if unknown:

@@ -78,6 +78,9 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
 
 def load_model(path: str | Path) -> tuple[nn.Module, ExperimentConfig, dict[str, Any]]:
     """Rebuild the model a checkpoint describes, in eval mode; refuse weights that do not fit its config."""
+    if Path(path).suffix == ".onnx":
+        raise CheckpointError(f"{path}: an exported ONNX model runs inference only (graspall.export.load_predictor); "
+                              "training and adaptation need the .pt checkpoint it came from")
     payload = read_checkpoint(path)
     cfg = from_dict(ExperimentConfig, payload["config"]).validate()
     model = build_model(cfg.model)

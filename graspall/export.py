@@ -1,0 +1,157 @@
+"""ONNX export and an ONNX Runtime model: ``python -m graspall.export --checkpoint CKPT --out model.onnx``.
+
+The exported graph is the inference path only: for GraspALL the PLC's hard curve choice (the
+argmin over the curves that have library features) and the response libraries as constants;
+the training-only branches (luminance alignment, the edge decoder) are not in it. Input
+``rgb`` (B, 3, S, S) in [0, 1] and ``depth`` (B, 2, S, S) as ``graspall.model.inputs``
+encodes it, S the model's input size; output ``logits`` (B, K, S, S). The checkpoint's
+config, class names and training step travel in the ONNX metadata, so an ``.onnx`` file can
+stand wherever a command takes a checkpoint (``load_predictor``): run_sim.py --perception,
+run_real.py --checkpoint, graspall.evaluate --checkpoint, bench.category_decision.
+
+onnx and onnxruntime are the optional ``deploy`` extra; nothing here is imported by the
+rest of ``graspall`` until an ``.onnx`` path is given.
+"""
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from graspall.config import ConfigError, from_dict, to_dict
+from graspall.model import CheckpointError, load_model
+from graspall.model.config import ExperimentConfig
+
+OPSET = 17
+META_CONFIG, META_CATEGORIES, META_STEP, META_SOURCE = ("graspall.config", "graspall.categories", "graspall.step",
+                                                         "graspall.source")
+
+
+def _deploy_modules():
+    try:
+        import onnx
+        import onnxruntime
+    except ImportError as exc:
+        raise CheckpointError(f"ONNX needs the deploy extra: pip install -e \".[deploy]\" ({exc})") from None
+    return onnx, onnxruntime
+
+
+def export_model(model: nn.Module, cfg: ExperimentConfig, categories: list[str], out: str | Path,
+                 step: int = 0, source: str = "") -> Path:
+    """Write ``model`` (in eval mode) as ONNX with its config, classes and step in the metadata."""
+    onnx, _ = _deploy_modules()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    model = model.eval()
+    s = cfg.model.input_size
+    example = (torch.rand(1, 3, s, s), torch.zeros(1, 2, s, s))
+    batch = {0: "batch"}
+    kwargs: dict[str, Any] = {"input_names": ["rgb", "depth"], "output_names": ["logits"], "opset_version": OPSET,
+                              "dynamic_axes": {"rgb": batch, "depth": batch, "logits": batch}}
+    if "dynamo" in inspect.signature(torch.onnx.export).parameters:
+        # The tracing exporter: the libraries' fill state, a Python branch at inference, is a constant of a
+        # trained model and is traced as one (torch.export refuses to guard on a buffer's value).
+        kwargs["dynamo"] = False
+    tmp = out.with_suffix(".onnx.tmp")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the tracer's notes on constants and the exporter's deprecation
+        with torch.no_grad():
+            torch.onnx.export(model, example, str(tmp), **kwargs)
+    graph = onnx.load(str(tmp))
+    for key, value in ((META_CONFIG, json.dumps(to_dict(cfg))), (META_CATEGORIES, json.dumps(list(categories))),
+                       (META_STEP, str(step)), (META_SOURCE, source)):
+        graph.metadata_props.add(key=key, value=value)
+    onnx.checker.check_model(graph)
+    onnx.save(graph, str(tmp))
+    tmp.replace(out)  # never a half-written model under the real name
+    return out
+
+
+def export(checkpoint: str | Path, out: str | Path) -> Path:
+    """Export a checkpoint (GraspALL or a baseline)."""
+    model, cfg, payload = load_model(checkpoint)
+    return export_model(model, cfg, payload["categories"], out, int(payload.get("step", 0)), Path(checkpoint).name)
+
+
+class OnnxModel:
+    """An exported model run by ONNX Runtime, called like the torch model: (rgb, depth) tensors -> logits."""
+
+    def __init__(self, path: str | Path, threads: int | None = None):
+        _, ort = _deploy_modules()
+        self.path = Path(path)
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads or torch.get_num_threads()
+        opts.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own types for a missing or corrupt file
+            raise CheckpointError(f"{self.path}: not a loadable ONNX model ({type(exc).__name__}: {exc})") from exc
+        self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
+
+    def __call__(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        out = self.session.run(["logits"], {"rgb": rgb.numpy().astype(np.float32, copy=False),
+                                            "depth": depth.numpy().astype(np.float32, copy=False)})[0]
+        return torch.from_numpy(out)
+
+    def eval(self) -> "OnnxModel":
+        return self
+
+    def parameters_count(self) -> int:
+        """Weights in the graph (its initializers)."""
+        onnx, _ = _deploy_modules()
+        return int(sum(np.prod(t.dims) for t in onnx.load(str(self.path)).graph.initializer))
+
+
+def load_onnx(path: str | Path, threads: int | None = None) -> tuple[OnnxModel, ExperimentConfig, dict[str, Any]]:
+    """The ONNX Runtime model, its config and a checkpoint-like payload (categories, step) from the metadata."""
+    from graspall.config import project_path
+    path = project_path(path)
+    if not path.is_file():
+        raise CheckpointError(f"model not found: {path}")
+    model = OnnxModel(path, threads)
+    missing = [k for k in (META_CONFIG, META_CATEGORIES) if k not in model.metadata]
+    if missing:
+        raise CheckpointError(f"{path}: no {missing} in its metadata; export it with python -m graspall.export")
+    try:
+        cfg = from_dict(ExperimentConfig, json.loads(model.metadata[META_CONFIG])).validate()
+    except (ConfigError, ValueError) as exc:
+        raise CheckpointError(f"{path}: its {META_CONFIG} metadata is not a valid config ({exc})") from exc
+    payload = {"categories": json.loads(model.metadata[META_CATEGORIES]),
+               "step": int(model.metadata.get(META_STEP, 0) or 0), "onnx": True}
+    return model, cfg, payload
+
+
+def load_predictor(path: str | Path, threads: int | None = None):
+    """What inference needs from a ``.pt`` checkpoint or an exported ``.onnx``: (model, config, payload)."""
+    if Path(path).suffix == ".onnx":
+        return load_onnx(path, threads)
+    return load_model(path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m graspall.export", description=__doc__.splitlines()[0])
+    ap.add_argument("--checkpoint", required=True, help="a .pt checkpoint (GraspALL or a baseline)")
+    ap.add_argument("--out", required=True, help="the .onnx file to write")
+    args = ap.parse_args(argv)
+    if Path(args.out).suffix != ".onnx":
+        print(f"error: --out {args.out}: expected a .onnx file name", file=sys.stderr)
+        return 2
+    try:
+        out = export(args.checkpoint, args.out)
+    except CheckpointError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
