@@ -21,6 +21,7 @@ from graspall.hal import RobotError
 from graspall.loop import NOTHING_SEEN, Attempt, GraspLoop
 from graspall.protocol import bin_label, bin_of, protocol_from_dict
 from graspall.dataset import check_writable
+from graspall.rerun_log import check_rerun_available, write_rrd
 from graspall.trials import attempt_row, print_table, record_attempt, summarise, write_outputs
 from real.client import BridgeClient, BridgeRobot, DryRunRobot
 from real.config import BridgeConfig, load_bridge_config
@@ -102,6 +103,8 @@ def main(argv: list[str] | None = None, prompt: Callable[[str], str] = input) ->
     ap.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT, help=f"perception model (default {DEFAULT_CHECKPOINT})")
     ap.add_argument("--dry-run", action="store_true", help="observe and predict, never move the arm")
     ap.add_argument("--record", metavar="DIR", help="save every attempt's frame, depth, mask, grasp pixel and outcome")
+    ap.add_argument("--rerun", metavar="FILE.rrd", help="also write the attempts as a Rerun recording (rerun extra; "
+                                                        "recorded into --record, default OUT/record)")
     ap.add_argument("--attempts", type=int, help="attempts on a real cell (default: cell.attempts)")
     ap.add_argument("--out", default="runs/real_trials", help="where summary.json, attempts.csv and the plot go")
     args = ap.parse_args(argv)
@@ -118,11 +121,15 @@ def main(argv: list[str] | None = None, prompt: Callable[[str], str] = input) ->
     except (ConfigError, KeyFileError, RobotError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    record = Path(args.record) if args.record else None
+    record = Path(args.record) if args.record else (Path(args.out) / "record" if args.rerun else None)
     try:
-        for option, folder in [("--out", Path(args.out))] + ([("--record", record)] if record else []):
+        folders = [("--out", Path(args.out))] + ([("--record", record)] if record else [])
+        if args.rerun:
+            check_rerun_available()
+            folders.append(("--rerun", Path(args.rerun).parent))
+        for option, folder in folders:
             check_writable(folder, option)  # before the first attempt: its results must have somewhere to go
-    except OSError as exc:
+    except (OSError, ImportError) as exc:
         client.close()
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -158,6 +165,9 @@ def main(argv: list[str] | None = None, prompt: Callable[[str], str] = input) ->
     write_outputs(Path(args.out), rows, summary, pr.bins, f"{args.checkpoint} over the bridge", meta)
     print_table(summary)
     print(f"\nwrote {args.out}/summary.json, attempts.csv, success_vs_luminance.png in {meta['wall_s']} s")
+    if args.rerun and rows:
+        n = write_rrd(record, args.rerun, list(robot.baskets), rows)
+        print(f"wrote {args.rerun} ({n} attempts; open it with: rerun {args.rerun})")
     return 2 if failure else 0
 
 

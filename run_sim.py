@@ -18,6 +18,7 @@ from graspall import DEFAULT_CHECKPOINT
 from graspall.config import ConfigError, load_config, project_path, to_dict
 from graspall.grasp import STRATEGIES
 from graspall.dataset import check_writable
+from graspall.rerun_log import check_rerun_available, write_rrd
 from graspall.trials import print_table, summarise, write_outputs
 from sim.config import TrialConfig, validate_trials
 from sim.run import make_perception, run_parts, run_trials
@@ -35,6 +36,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, help="trial seed (default: config)")
     ap.add_argument("--gui", action="store_true", help="show the PyBullet GUI (needs a display)")
     ap.add_argument("--record", metavar="DIR", help="save every attempt's frame, depth, mask, grasp pixel and outcome")
+    ap.add_argument("--rerun", metavar="FILE.rrd", help="also write the attempts as a Rerun recording (rerun extra; "
+                                                        "recorded into --record, default OUT/record; open with rerun FILE.rrd)")
     ap.add_argument("--out", default="runs/sim_trials", help="where summary.json, attempts.csv and the plot go")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                     help="(round, bin) parts run in parallel processes (default: the cores, %(default)s); the "
@@ -54,10 +57,14 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError(f"--workers: must be a positive count, got {args.workers}")
         make_perception(args.perception, list(cfg.world.scene.categories))  # a bad checkpoint fails here, not in a worker
         args.perception = "oracle" if args.perception == "oracle" else str(project_path(args.perception))
-        record = Path(args.record) if args.record else None
-        for option, folder in [("--out", Path(args.out))] + ([("--record", record)] if record else []):
+        record = Path(args.record) if args.record else (Path(args.out) / "record" if args.rerun else None)
+        folders = [("--out", Path(args.out))] + ([("--record", record)] if record else [])
+        if args.rerun:
+            check_rerun_available()
+            folders.append(("--rerun", Path(args.rerun).parent))
+        for option, folder in folders:
             check_writable(folder, option)  # before any trial: a run's results must have somewhere to go
-    except (ConfigError, OSError) as exc:
+    except (ConfigError, OSError, ImportError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     t0 = time.time()
@@ -77,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
                   {**meta, "config": to_dict(cfg)})
     print_table(summary)
     print(f"\nwrote {args.out}/summary.json, attempts.csv, success_vs_luminance.png in {meta['wall_s']} s")
+    if args.rerun:
+        n = write_rrd(record, args.rerun, list(cfg.world.scene.categories), rows)
+        print(f"wrote {args.rerun} ({n} attempts; open it with: rerun {args.rerun})")
     return 0
 
 

@@ -40,6 +40,7 @@ class Attempt:
     placed: bool = False
     reason: str = ""  # why the attempt stopped short, if it did
     seconds: dict[str, float] = field(default_factory=dict)
+    joint_path: list[list[float]] = field(default_factory=list, repr=False)  # (rad) the pick's, as the robot reported
     observation: Observation | None = field(default=None, repr=False)
     mask: np.ndarray | None = field(default=None, repr=False)
 
@@ -127,7 +128,7 @@ class GraspLoop:
         a.point_base = deproject(g.u, g.v, depth, obs.intrinsics, obs.T_base_cam).tolist()
         t3 = time.perf_counter()
         pick = self.robot.pick(np.array(a.point_base), self.protocol.approach_height_m)
-        a.holding = pick.holding
+        a.holding, a.joint_path = pick.holding, [list(map(float, q)) for q in pick.joint_path]
         if not pick.holding:
             self._failed_points.append(np.array(a.point_base))
         if pick.holding:

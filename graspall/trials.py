@@ -32,18 +32,31 @@ def attempt_row(rnd: int, index: int, scene: int, scene_type: str, bin_name: str
             "seconds": {k: round(v, 3) for k, v in a.seconds.items()}}
 
 
-def record_attempt(dirpath: Path, row: dict, attempt: Attempt) -> None:
-    """Save what the loop saw and did in one attempt: frame, depth, mask, chosen pixel, outcome."""
-    part = f"_{row['part']}" if row.get("part") else ""  # parts of one round number their attempts apart
-    name = f"r{row['round']}{part}_a{row['attempt']:04d}"
+def record_name(row: dict) -> str:
+    """The file stem of an attempt's record: round, part (parts of one round number their attempts apart), attempt."""
+    part = f"_{row['part']}" if row.get("part") else ""
+    return f"r{row['round']}{part}_a{row['attempt']:04d}"
+
+
+def record_attempt(dirpath: Path, row: dict, attempt: Attempt, truth: np.ndarray | None = None,
+                   tcp_path: list[list[float]] | None = None) -> None:
+    """Save what the loop saw and did in one attempt: frame, depth, mask (and the true one, where the world
+    knows it), chosen pixel, the camera, the pick's joint (and TCP) path, outcome."""
+    name = record_name(row)
     obs = attempt.observation
     img = obs.rgb.copy()
     if attempt.pixel:
         cv2.drawMarker(img, attempt.pixel, (255, 0, 0), cv2.MARKER_CROSS, 12, 2)
-    for suffix, image in (("rgb", cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR)), ("grasp", cv2.cvtColor(img, cv2.COLOR_RGB2BGR)),
-                          ("depth", depth_to_mm(obs.depth)), ("mask", attempt.mask)):
+    images = [("rgb", cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR)), ("grasp", cv2.cvtColor(img, cv2.COLOR_RGB2BGR)),
+              ("depth", depth_to_mm(obs.depth)), ("mask", attempt.mask)]
+    if truth is not None:
+        images.append(("truth", truth))
+    for suffix, image in images:
         atomic_write_bytes(dirpath / f"{name}_{suffix}.png", cv2.imencode(".png", image)[1].tobytes())
-    atomic_write_json(dirpath / f"{name}.json", row)
+    view = {"intrinsics": obs.intrinsics.tolist(), "T_base_cam": obs.T_base_cam.tolist(),
+            "joint_path": [[round(x, 5) for x in q] for q in attempt.joint_path],
+            "tcp_path": None if tcp_path is None else [[round(x, 4) for x in p] for p in tcp_path]}
+    atomic_write_json(dirpath / f"{name}.json", {**row, **view})
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> list[float] | None:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from graspall.config import ConfigError, project_path
@@ -63,13 +64,24 @@ def run_trials(cfg: TrialConfig, record: Path | None = None, gui: bool = False, 
                 rows.append(row)
                 progress.update(1)
                 if record is not None:
-                    record_attempt(record, row, a)
+                    record_attempt(record, row, a, truth=robot.oracle_mask(), tcp_path=_tcp_path(robot, a))
 
             loop.run(on_attempt)
     finally:
         progress.close()
         tw.close()
     return rows
+
+
+def _tcp_path(robot, a: Attempt) -> list[list[float]] | None:
+    """The pick's TCP path in the cell frame: the arm's kinematics along its joint path, the carriage where the
+    pick drove it (it stays there for the whole pick)."""
+    if a.point_base is None or not a.joint_path:
+        return None
+    from graspall.hal import carriage_for
+    from sim.rm65b import forward_kinematics
+    s, _ = carriage_for(np.array(a.point_base), robot.tw.arm.rail_travel)
+    return [(forward_kinematics(np.array(q), tcp=True)[:3, 3] + [0.0, s, 0.0]).tolist() for q in a.joint_path]
 
 
 def _part_job(job: dict) -> tuple[list[int], list[dict]]:

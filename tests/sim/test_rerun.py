@@ -1,0 +1,40 @@
+"""run_sim.py --rerun: a recording is written, holds every attempt on its timeline and the expected entities,
+and its pick path passes through the grasp point."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from rerun.chunk import RrdReader
+
+from graspall.rerun_log import ENTITIES
+
+
+def test_a_trial_run_is_written_as_a_rerun_recording_and_reads_back(tmp_path):
+    import run_sim
+    out, rrd = tmp_path / "out", tmp_path / "trials.rrd"
+    (out / "record").mkdir(parents=True)
+    (out / "record" / "r9_a0000.json").write_text("{}")  # an earlier run's record: not part of this recording
+    assert run_sim.main(["--perception", "oracle", "--trials", "1", "--rounds", "1", "--seed", "4242", "--workers", "1",
+                         "--out", str(out), "--rerun", str(rrd)]) == 0
+    chunks = list(RrdReader(rrd).stream())
+    entities = {c.entity_path.lstrip("/") for c in chunks}
+    assert set(ENTITIES) | {"camera/truth", "world/tcp"} | {f"arm/joints/j{j}" for j in range(1, 7)} <= entities
+    attempts = set()
+    for c in chunks:
+        if "attempt" in c.timeline_names:
+            attempts |= set(c.to_record_batch().column("attempt").to_pylist())
+    assert attempts == {0, 1, 2}  # the run's three attempts, not the stale record
+    for path in (out / "record").glob("r0_*.json"):
+        row = json.loads(path.read_text())
+        if row["tcp_path"]:  # the arm's kinematics along the recorded joints reach the chosen point
+            gap = np.linalg.norm(np.array(row["tcp_path"]) - np.array(row["point_base"]), axis=1).min()
+            assert gap < 0.02, (path.name, gap)
+
+
+def test_an_unwritable_recording_is_refused_before_any_trial(tmp_path, capsys):
+    import run_sim
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert run_sim.main(["--perception", "oracle", "--out", str(tmp_path / "o"), "--rerun", str(blocker / "t.rrd")]) == 2
+    assert "--rerun" in capsys.readouterr().err
