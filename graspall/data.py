@@ -46,6 +46,20 @@ class Frames:
         return frames, frames[0][1], sem
 
 
+def _turn(kind: str, i: int, images: tuple[np.ndarray, ...], depth: np.ndarray) -> None:
+    """Mirror ("flip W", "flip H") or transpose sample ``i`` of (B, H, W, ...) ``images`` and (B, 2, H, W) ``depth``."""
+    if kind == "transpose":
+        for arr in images:
+            arr[i] = np.swapaxes(arr[i], 0, 1).copy()
+        depth[i] = np.swapaxes(depth[i], 1, 2).copy()
+        return
+    w = slice(None, None, -1)
+    hw = (slice(None), w) if kind == "flip W" else (w,)
+    for arr in images:
+        arr[i] = arr[i][hw].copy()
+    depth[i] = depth[i][(slice(None),) + hw].copy()
+
+
 def random_box(rng: np.random.Generator, h: int, w: int, crop_min: float) -> tuple[int, int, int]:
     """A square (y0, x0, side) whose side is a uniform fraction in [crop_min, 1] of the shorter frame side."""
     side = int(round(min(h, w) * rng.uniform(crop_min, 1.0)))
@@ -82,18 +96,9 @@ class GroupArrays:
         else:
             rgb, rgb_max = self.rgb[s, lvl], self.rgb[s, 0]
             depth, sem, canny = self.depth[s], self.semantic[s], self.canny[s]
-        moves = [(True, "flip"), (False, "flip")] * flip + [(None, "transpose")] * transpose
-        for axis, _ in moves:
+        for kind in (["flip W", "flip H"] if flip else []) + (["transpose"] if transpose else []):
             for i in np.flatnonzero(rng.random(size) < 0.5):
-                if axis is None:  # swap H and W of every (H, W, ...) image and the (2, H, W) depth
-                    for arr in (rgb, rgb_max, sem, canny):
-                        arr[i] = np.swapaxes(arr[i], 0, 1).copy()
-                    depth[i] = np.swapaxes(depth[i], 1, 2).copy()
-                    continue
-                w = slice(None, None, -1)
-                hw = (slice(None), w) if axis else (w,)  # flip W or H of an (H, W, ...) image
-                for arr, idx in ((rgb, hw), (rgb_max, hw), (sem, hw), (canny, hw), (depth, (slice(None),) + hw)):
-                    arr[i] = arr[i][idx].copy()
+                _turn(kind, i, (rgb, rgb_max, sem, canny), depth)
         rgb_t, depth_t = to_tensors(rgb, depth)
         rgb_max_t, _ = to_tensors(rgb_max, depth)
         return {"rgb": rgb_t, "depth": depth_t, "rgb_max": rgb_max_t,
