@@ -40,13 +40,13 @@ REFUSED, BUSY, STOPPED, ROBOT_ERROR, UNSUPPORTED, INTERNAL = (
     "refused", "busy", "stopped", "robot_error", "unsupported", "internal")
 
 
-def quote(value: Any) -> str:
-    """``repr(value)`` cut to ``MAX_QUOTE`` characters: error messages name a bad value without echoing it whole."""
+def quote(value: Any, limit: int = MAX_QUOTE) -> str:
+    """``repr(value)`` cut to ``limit`` characters: error messages name a bad value without echoing it whole."""
     try:
         text = repr(value)
     except (ValueError, RecursionError):  # ints too long for repr, structures too deep
         text = f"<{type(value).__name__}>"
-    return text if len(text) <= MAX_QUOTE else f"{text[:MAX_QUOTE - 20]}... ({len(text)} chars)"
+    return text if len(text) <= limit else f"{text[:limit - 20]}... ({len(text)} chars)"
 
 
 def finite(x: Any) -> bool:

@@ -239,7 +239,7 @@ class BridgeServer:
             self._send(peer, P.error_reply(type_, id_, exc.code, str(exc), t_received))
             return
         if req.type not in ("heartbeat", "state"):
-            self.log.info(f"peer {peer.hex()[:8]}: {req.type} #{req.id} {req.body if req.type in ('pick', 'place') else ''}")
+            self.log.info(f"peer {peer.hex()[:8]}: {req.type} #{req.id} {P.quote(req.body, 400) if req.type in ('pick', 'place') else ''}")
         if req.type == "stop":
             return self._stop(peer, req, t_received)
         if req.type in ("heartbeat", "state", "hello"):
