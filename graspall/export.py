@@ -90,15 +90,19 @@ class OnnxModel:
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = threads or torch.get_num_threads()
         opts.inter_op_num_threads = 1
+        # No spin-waiting between runs: spinning threads fight torch's own (the resize and the mask
+        # upsampling around the network) for the cores; off, a 256 x 256 frame's p90 drops from 28 to 8 ms.
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         try:
             self.session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own types for a missing or corrupt file
             raise CheckpointError(f"{self.path}: not a loadable ONNX model ({type(exc).__name__}: {exc})") from exc
         self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
+        self.inputs = [i.name for i in self.session.get_inputs()]  # RGB only: the exporter drops the unused depth
 
     def __call__(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
-        out = self.session.run(["logits"], {"rgb": rgb.numpy().astype(np.float32, copy=False),
-                                            "depth": depth.numpy().astype(np.float32, copy=False)})[0]
+        given = {"rgb": rgb, "depth": depth}
+        out = self.session.run(["logits"], {k: given[k].numpy().astype(np.float32, copy=False) for k in self.inputs})[0]
         return torch.from_numpy(out)
 
     def eval(self) -> "OnnxModel":
