@@ -119,7 +119,9 @@ def train(cfg: ExperimentConfig, data: GroupArrays, out: Path, progress: bool = 
     ``stop_after`` ends this call after that many steps with a resumable ``last.pt`` (time-sliced
     training on a shared machine) and returns None; the next call carries on exactly. ``val``
     (a validation set) is scored at every checkpoint into log.csv's ``val_miou``: the learning
-    curve choices are made on; it does not change the training.
+    curve choices are made on; it does not change the training. The checkpoint that scored
+    highest is kept as ``best.pt`` (its ``val_miou`` inside): late in a run the score still
+    swings by several points between checkpoints, and the last one need not be the best.
     """
     torch.set_num_threads(cfg.train.threads)
     torch.manual_seed(cfg.train.seed)
@@ -142,6 +144,8 @@ def train(cfg: ExperimentConfig, data: GroupArrays, out: Path, progress: bool = 
         torch.set_rng_state(state["torch_rng"])
         step = state["step"]
     log = CsvLog(out / "log.csv", step)
+    best_path = out / "best.pt"  # with a validation set: the checkpoint with the highest val_miou so far
+    best = read_checkpoint(best_path)["val_miou"] if val is not None and best_path.exists() and step > 0 else -1.0
     model.train()
     bar = tqdm(total=cfg.train.steps, initial=step, desc=f"train {cfg.model.architecture}", disable=not progress)
     running: dict[str, float] = {}
@@ -171,7 +175,11 @@ def train(cfg: ExperimentConfig, data: GroupArrays, out: Path, progress: bool = 
                    "seconds": f"{time.perf_counter() - started:.1f}"}
             if val is not None:
                 due = step % cfg.train.checkpoint_every == 0 or step == stop_at  # (on log rows)
-                row["val_miou"] = f"{validation_miou(model, val):.2f}" if due else ""
+                score = validation_miou(model, val) if due else None
+                row["val_miou"] = "" if score is None else f"{score:.2f}"
+                if score is not None and score > best:
+                    best = score
+                    save_checkpoint(best_path, model, cfg, data.categories, step, {"val_miou": round(score, 4)})
             log.write(row)
             bar.set_postfix(total=row["total"], ce=row["ce"])
             running = {}

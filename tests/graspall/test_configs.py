@@ -30,8 +30,14 @@ def test_the_paper_model_differs_from_the_shipped_one_in_depth_skips_alone():
     assert {k: v for k, v in paper.items() if shipped[k] != v} == {"depth_skips": False}
 
 
+def test_the_training_candidates_are_the_shipped_model_trained_otherwise():
+    shipped = model_fields(CONFIGS / "graspall.yaml")
+    for name in ("graspall_crops", "graspall_long"):
+        assert model_fields(CONFIGS / f"models/{name}.yaml") == shipped, name
+
+
 def test_every_shipped_model_config_builds():
     paths = [CONFIGS / "graspall.yaml", *sorted((CONFIGS / "models").glob("*.yaml"))]
-    assert len(paths) == 11
+    assert len(paths) == 13
     for path in paths:
         build_model(load_config(ExperimentConfig, path).validate().model)

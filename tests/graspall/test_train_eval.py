@@ -86,6 +86,9 @@ def test_a_validation_set_gives_a_learning_curve_without_changing_the_training(a
     rows = list(csv.DictReader((tmp_path / "b" / "log.csv").open()))
     scores = [float(r["val_miou"]) for r in rows if r["val_miou"]]
     assert len(scores) == 2 and all(0 <= v <= 100 for v in scores)
+    best = read_checkpoint(tmp_path / "b" / "best.pt")  # the best-scoring checkpoint is kept
+    assert best["val_miou"] == pytest.approx(max(scores), abs=0.01)
+    assert best["step"] == [5, 10][scores.index(max(scores))]
 
 
 def test_resuming_with_another_config_is_refused(arrays, tmp_path):
