@@ -1,4 +1,6 @@
-# GraspALL as shipped (checkpoints/graspall.pt): python -m graspall.train --config configs/graspall.yaml --data data/cell --val data/cell_val --out runs/cell_graspall
+# GraspALL as shipped (checkpoints/graspall.pt), trained then its batch-norm statistics recomputed:
+#   python -m graspall.train --config configs/graspall.yaml --data data/cell --val data/cell_val --out runs/cell_graspall_long
+#   python -m graspall.recalibrate --checkpoint runs/cell_graspall_long/model.pt --data data/cell --out checkpoints/graspall.pt
 # The paper's model plus one change of ours, depth_skips (configs/models/graspall_paper.yaml is the paper's as written).
 # Every key is optional; the values are the code defaults (graspall/model/config.py) written out,
 # except depth_skips (off in the code, so checkpoints of the paper's model load as they were).
@@ -23,9 +25,10 @@ model:
   w_bce: 0.5
   w_retinex: 0.5
 train:
-  steps: 3000
+  steps: 6000
   batch_size: 16
   lr: 0.002
   seed: 0
   checkpoint_every: 250
   log_every: 25
+  transpose: true       # with the flips: all 8 right-angle turns and mirrors (sofa and bed frames differ by 90 deg)

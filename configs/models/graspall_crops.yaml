@@ -1,4 +1,4 @@
-# Candidate: the shipped GraspALL (configs/graspall.yaml) trained with random crops and right-angle turns, for the loop's closer look.
+# Candidate (not shipped): GraspALL at the earlier 3000-step recipe trained with random crops and right-angle turns, for the closer look.
 # python -m graspall.train --config configs/models/graspall_crops.yaml --data data/cell --val data/cell_val --out runs/cell_graspall_crops
 # The paper's model plus one change of ours, depth_skips (configs/models/graspall_paper.yaml is the paper's as written).
 # Every key is optional; the values are the code defaults (graspall/model/config.py) written out,

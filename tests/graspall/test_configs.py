@@ -32,12 +32,12 @@ def test_the_paper_model_differs_from_the_shipped_one_in_depth_skips_alone():
 
 def test_the_training_candidates_are_the_shipped_model_trained_otherwise():
     shipped = model_fields(CONFIGS / "graspall.yaml")
-    for name in ("graspall_crops", "graspall_long"):
+    for name in ("graspall_crops",):
         assert model_fields(CONFIGS / f"models/{name}.yaml") == shipped, name
 
 
 def test_every_shipped_model_config_builds():
     paths = [CONFIGS / "graspall.yaml", *sorted((CONFIGS / "models").glob("*.yaml"))]
-    assert len(paths) == 13
+    assert len(paths) == 12
     for path in paths:
         build_model(load_config(ExperimentConfig, path).validate().model)

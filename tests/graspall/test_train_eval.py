@@ -11,7 +11,7 @@ from graspall.config import ConfigError
 from graspall.data import load_groups
 from graspall.evaluate import confusion, evaluate, iou_per_class, markdown, miou
 from graspall.hal import Observation
-from graspall.model import CheckpointError, read_checkpoint
+from graspall.model import CheckpointError, load_model, read_checkpoint
 from graspall.model.config import ExperimentConfig, ModelConfig, TrainConfig
 from graspall.segmenter import ModelSegmenter
 from graspall.train import train
@@ -89,6 +89,22 @@ def test_a_validation_set_gives_a_learning_curve_without_changing_the_training(a
     best = read_checkpoint(tmp_path / "b" / "best.pt")  # the best-scoring checkpoint is kept
     assert best["val_miou"] == pytest.approx(max(scores), abs=0.01)
     assert best["step"] == [5, 10][scores.index(max(scores))]
+
+
+def test_batch_norm_recalibration_changes_the_statistics_alone(arrays, tmp_path):
+    from graspall.recalibrate import main as recalibrate_main, recalibrate_batch_norm
+    final = train(small_experiment(10), arrays, tmp_path / "run", progress=False)
+    model, _, _ = load_model(final)
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    assert recalibrate_batch_norm(model, arrays, 3, 4, seed=0) > 0
+    after = model.state_dict()
+    stats = [k for k in before if k.endswith(("running_mean", "running_var", "num_batches_tracked"))]
+    assert stats and any(not torch.equal(before[k], after[k]) for k in stats)
+    assert all(torch.equal(before[k], after[k]) for k in before if k not in stats), "a weight or library changed"
+    again, _, _ = load_model(final)
+    recalibrate_batch_norm(again, arrays, 3, 4, seed=0)
+    assert all(torch.equal(after[k], v) for k, v in again.state_dict().items())  # deterministic
+    assert recalibrate_main(["--checkpoint", str(final), "--data", "x", "--out", str(final)]) == 2  # never over it
 
 
 def test_resuming_with_another_config_is_refused(arrays, tmp_path):
