@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 from bench.report import report
-from graspall.evaluate import evaluate
+from graspall.evaluate import evaluate, interval_text
 
 
 def default_checkpoints() -> dict[str, Path]:
@@ -29,7 +29,7 @@ def default_checkpoints() -> dict[str, Path]:
 def _with_interval(value: float | None, ci: list[float] | None) -> str:
     if value is None:
         return "-"
-    return f"{value:.1f}" if ci is None else f"{value:.1f} ({ci[0]:.1f}-{ci[1]:.1f})"
+    return f"{value:.1f}" if ci is None else f"{value:.1f} ({interval_text(ci)})"
 
 
 def table(results: dict[str, dict]) -> str:
@@ -39,7 +39,8 @@ def table(results: dict[str, dict]) -> str:
     for name, r in results.items():
         cis = r.get("miou_by_luminance_ci95", {})
         cells = [_with_interval(r["miou_by_luminance"][b], cis.get(b)) for b in bins]
-        lines.append(f"| {name} | {r['parameters'] / 1e6:.2f} M | {r['flops'] / 1e9:.2f} | {r['cpu']['median_ms']:.1f} | "
+        gflops = "-" if r["flops"] is None else f"{r['flops'] / 1e9:.2f}"  # an ONNX model has no FLOP count
+        lines.append(f"| {name} | {r['parameters'] / 1e6:.2f} M | {gflops} | {r['cpu']['median_ms']:.1f} | "
                      + " | ".join(cells) + f" | {_with_interval(r['miou'], r.get('miou_ci95'))} |")
     cats = [c for c in next(iter(results.values()))["iou_by_category"]]
     lines += ["", "| method | " + " | ".join(cats) + " |", "|---" * (len(cats) + 1) + "|"]

@@ -206,7 +206,8 @@ def _size_of(model, size: int) -> dict:
             "flops": flops(model, size), "runtime": "torch"}
 
 
-def _interval(ci: list[float] | None) -> str:
+def interval_text(ci: list[float] | None) -> str:
+    """A 95% interval as the reports print it ("39.7-44.4"), "-" where there is none."""
     return "-" if ci is None else f"{ci[0]:.1f}-{ci[1]:.1f}"
 
 
@@ -224,8 +225,8 @@ def markdown(result: dict) -> str:
              "| luminance | " + " | ".join(bins) + " | all |", "|---" * (len(bins) + 2) + "|",
              "| mIoU (%) | " + " | ".join("-" if result["miou_by_luminance"][b] is None else f"{result['miou_by_luminance'][b]:.1f}"
                                           for b in bins) + f" | {result['miou']:.1f} |",
-             "| 95% interval (scenes resampled) | " + " | ".join(_interval(result.get("miou_by_luminance_ci95", {}).get(b))
-                                                              for b in bins) + f" | {_interval(result.get('miou_ci95'))} |",
+             "| 95% interval (scenes resampled) | " + " | ".join(interval_text(result.get("miou_by_luminance_ci95", {}).get(b))
+                                                              for b in bins) + f" | {interval_text(result.get('miou_ci95'))} |",
              "| images | " + " | ".join(str(result["images_by_luminance"][b]) for b in bins) + f" | {result['images']} |", "",
              "| category | " + " | ".join(result["iou_by_category"]) + " |", "|---" * (len(result["iou_by_category"]) + 1) + "|",
              "| IoU (%) | " + " | ".join("-" if v is None else f"{v:.1f}" for v in result["iou_by_category"].values()) + " |", "",

@@ -20,7 +20,7 @@ import torch
 from torch import nn
 
 from graspall.data import GroupArrays, load_groups
-from graspall.model import CheckpointError, load_model, read_checkpoint, save_checkpoint
+from graspall.model import CheckpointError, load_model, save_checkpoint
 
 
 @torch.no_grad()
@@ -70,8 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     layers = recalibrate_batch_norm(model, data, args.batches, cfg.train.batch_size, args.seed)
-    extra = {k: v for k, v in read_checkpoint(args.checkpoint).items()
-             if k not in ("format", "config", "categories", "step", "model")}
+    extra = {k: v for k, v in payload.items() if k not in ("format", "config", "categories", "step", "model")}
     extra["batch_norm_recalibrated"] = {"data": str(args.data), "batches": args.batches, "seed": args.seed,
                                         "from": str(args.checkpoint)}
     save_checkpoint(args.out, model, cfg, payload["categories"], payload["step"], extra)
