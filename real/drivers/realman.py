@@ -33,10 +33,30 @@ RETURN_CODES = {1: "the controller refused the command (bad parameter or arm sta
                 -2: "no reply from the controller (receive failed or timed out)", -3: "the controller's reply could not be parsed",
                 -4: "device check failed", -5: "single-thread mode timed out"}
 GRIPPER_STOPPED_ON_OBJECT = 6  # rm_gripper_state_t.mode: closing stopped by force control
+# The controller's system error codes (docs/realman_json.md, "Error codes"), as the arm state reports them.
+CONTROLLER_ERRORS = {
+    0x1001: "joint communication fault", 0x1002: "the target angle is beyond a joint's limit",
+    0x1003: "the target cannot be reached (a singularity)", 0x1004: "real-time kernel communication fault",
+    0x1005: "joint bus fault", 0x1006: "planning kernel fault", 0x1007: "a joint over speed",
+    0x1008: "the tool interface board does not answer", 0x1009: "over the speed limit",
+    0x100A: "over the acceleration limit", 0x100B: "a joint brake did not open", 0x100C: "over speed while dragged",
+    0x100D: "the arm collided", 0x100E: "no such work frame", 0x100F: "no such tool frame",
+    0x1010: "a joint lost its enable", 0x1011: "arc planning fault", 0x1012: "self-collision",
+    0x1013: "the electronic fence was hit", 0x1014: "beyond a joint's soft limit", 0x2001: "gripper fault",
+    0x2002: "dexterous hand fault", 0x2003: "six-axis force sensor fault", 0x2004: "one-axis force sensor fault",
+    0x2005: "output current fault", 0x5003: "controller over temperature", 0x5005: "controller over current",
+    0x5006: "controller under current", 0x5007: "controller over voltage", 0x5008: "controller under voltage",
+    0x5009: "the real-time layer does not answer",
+}
 
 
 def describe(code: int) -> str:
     return RETURN_CODES.get(code, f"unknown return code {code}")
+
+
+def describe_controller_error(code: int) -> str:
+    """A controller error code in words, e.g. '0x1002 (the target angle is beyond a joint's limit)'."""
+    return f"0x{code:04X} ({CONTROLLER_ERRORS.get(code, 'an error code this driver does not know')})"
 
 
 def load_extrinsics(path: str | Path) -> np.ndarray:
@@ -85,6 +105,19 @@ class RealmanDriver(Driver):
         self._stopped = threading.Event()
         if cfg.tool_frame:
             self._ok(self.arm.rm_change_tool_frame(cfg.tool_frame), f"select tool frame '{cfg.tool_frame}'")
+            self._use_tool_frame()
+
+    def _use_tool_frame(self) -> None:
+        """Give the offline solver the controller's tool frame, so that every joint target it checks against the
+        safety limits is the one the controller will move to (poses are then the tool's, not the flange's)."""
+        code, frame = self.arm.rm_get_current_tool_frame()
+        self._ok(code, f"read tool frame '{self.cfg.tool_frame}'")
+        if frame.get("name") != self.cfg.tool_frame:
+            raise RobotError(f"the controller reports tool frame {frame.get('name')!r} after selecting "
+                             f"{self.cfg.tool_frame!r} (driver.realman.tool_frame)")
+        from Robotic_Arm.rm_robot_interface import rm_frame_t
+        self.algo.rm_algo_set_toolframe(rm_frame_t(frame["name"], frame["pose"], frame.get("payload", 0.0),
+                                                   frame.get("x", 0.0), frame.get("y", 0.0), frame.get("z", 0.0)))
 
     @staticmethod
     def _basket_point(name: str, p) -> np.ndarray:
@@ -237,8 +270,20 @@ class RealmanDriver(Driver):
         return int(s["mode"])
 
     def _ok(self, code: int, what: str) -> None:
-        if code != 0:
-            raise RobotError(f"{what}: {describe(code)}")
+        if code == 0:
+            return
+        reason = describe(code)
+        if code == 1:  # refused: the controller says why in its arm state's error list
+            reason += self._controller_errors()
+        raise RobotError(f"{what}: {reason}")
+
+    def _controller_errors(self) -> str:
+        try:
+            code, s = self.arm.rm_get_current_arm_state()
+        except Exception:  # the refusal is the news; a failed follow-up read must not hide it
+            return ""
+        errors = [int(e) for e in (s.get("err") or {}).get("err", []) if int(e) != 0] if code == 0 else []
+        return f"; controller error {', '.join(describe_controller_error(e) for e in errors)}" if errors else ""
 
     def _check_running(self) -> None:
         if self._stopped.is_set():

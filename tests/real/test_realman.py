@@ -12,7 +12,8 @@ from real.drivers.realman import RealmanDriver
 from real.safety import Refused, Safety
 
 pytest.importorskip("Robotic_Arm")
-from Robotic_Arm.rm_robot_interface import Algo, rm_force_type_e, rm_robot_arm_model_e  # noqa: E402
+from Robotic_Arm.rm_robot_interface import (Algo, rm_force_type_e, rm_inverse_kinematics_params_t,  # noqa: E402
+                                            rm_robot_arm_model_e)
 from graspall.protocol import TrialProtocol
 
 APPROACH = TrialProtocol().approach_height_m  # the protocol's pre-grasp hover
@@ -80,7 +81,12 @@ class RecordingArm:
         return self._do("stop")
 
     def rm_change_tool_frame(self, name):
+        self.tool = name
         return self._do("tool_frame", name)
+
+    def rm_get_current_tool_frame(self):
+        return 0, {"name": getattr(self, "tool", "Arm_Tip"), "pose": [0.0, 0.0, 0.1, 0.0, 0.0, 0.0], "payload": 0.0,
+                   "x": 0.0, "y": 0.0, "z": 0.0}
 
     def rm_delete_robot_arm(self):
         return 0
@@ -92,15 +98,6 @@ class StillCamera:
 
     def close(self):
         pass
-
-
-@pytest.fixture
-def extrinsics(tmp_path):
-    path = tmp_path / "extrinsics.yaml"
-    T = np.eye(4)
-    T[:3, 3] = [0.4, 0.0, 1.2]
-    path.write_text(yaml.safe_dump({"T_base_cam": T.tolist()}))
-    return str(path)
 
 
 def make(extrinsics, arm=None, safety=None, **cfg):
@@ -221,7 +218,18 @@ def test_configuration_faults_are_named(extrinsics, tmp_path):
         validate(cfg)
 
 
-def test_the_tool_frame_is_selected_at_connect(extrinsics):
+def test_the_tool_frame_is_selected_at_connect_and_the_offline_solver_uses_it(extrinsics):
+    from Robotic_Arm.rm_robot_interface import rm_frame_t
+    pose = [0.35, 0.0, 0.1, 3.14159, 0.0, 0.0]
+    q_flange = np.deg2rad(ALGO.rm_algo_inverse_kinematics(rm_inverse_kinematics_params_t(HOME, pose, 1))[1][:6])
     arm = RecordingArm()
-    make(extrinsics, arm, tool_frame="gripper")
-    assert arm.calls == [("tool_frame", "gripper")]
+    rc = RealmanConfig(baskets={"top": [-0.3, -0.1, -0.3]}, tool_frame="gripper")
+    try:
+        d = RealmanDriver(rc, CameraConfig(extrinsics=extrinsics), Safety(SafetyConfig()), arm=arm,
+                          camera=StillCamera(), algo=ALGO)
+        assert arm.calls == [("tool_frame", "gripper")]
+        # the solver now places the tool 0.1 m beyond the flange: the same pose needs other joints
+        q_tool = d._plan([pose])[0]
+        assert np.max(np.abs(np.array(q_tool) - q_flange)) > np.deg2rad(5)
+    finally:  # the SDK's offline solver keeps one tool frame per process: give the other tests the flange back
+        ALGO.rm_algo_set_toolframe(rm_frame_t("Arm_Tip", [0.0] * 6, 0.0, 0.0, 0.0, 0.0))
