@@ -96,6 +96,8 @@ class CameraConfig:
     fps: int = 30
     extrinsics: str = "configs/camera_extrinsics.yaml"  # T_base_cam, written by python -m real.calibrate
     warmup_frames: int = 15  # auto-exposure settles before the first frame is used
+    frame_timeout_s: float = 5.0  # no frame set within this long is an error naming the camera
+    playback: str = ""  # a RealSense recording (.db3 / .bag) to replay instead of the live camera
 
 
 @dataclass
