@@ -27,13 +27,13 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def write_configs(folder: Path, port: int, realtime: bool) -> Path:
+def write_configs(folder: Path, port: int, realtime: bool, driver: dict | None = None) -> Path:
     trials = yaml.safe_load((ROOT / "configs/sim_trials.yaml").read_text())
     trials["protocol"].update(trials=1, rounds=1)
     (folder / "trials.yaml").write_text(yaml.safe_dump(trials))
     cfg = {"server": {"bind": f"tcp://127.0.0.1:{port}", "keys": str(folder / "server_keys"),
                       "heartbeat_timeout_s": HEARTBEAT_TIMEOUT_S, "log": str(folder / "server.log")},
-           "driver": {"name": "sim", "sim": {"trials": str(folder / "trials.yaml"), "realtime": realtime}},
+           "driver": driver or {"name": "sim", "sim": {"trials": str(folder / "trials.yaml"), "realtime": realtime}},
            "client": {"timeout_s": CLIENT.timeout_s, "motion_timeout_s": CLIENT.motion_timeout_s,
                       "heartbeat_s": CLIENT.heartbeat_s, "server_lost_s": CLIENT.server_lost_s}}
     path = folder / "real.yaml"
@@ -52,11 +52,13 @@ def client_folder(server_dir: Path, folder: Path, allowed: bool = True) -> Path:
 
 
 class TwinServer:
-    def __init__(self, folder: Path, realtime: bool = False):
+    """``python -m real.server`` in a process of its own: the sim twin, or any ``driver`` section given."""
+
+    def __init__(self, folder: Path, realtime: bool = False, driver: dict | None = None):
         folder.mkdir(parents=True, exist_ok=True)
         self.folder, self.port = folder, free_port()
         self.endpoint = f"tcp://127.0.0.1:{self.port}"
-        self.config = write_configs(folder, self.port, realtime)
+        self.config = write_configs(folder, self.port, realtime, driver)
         self.server_dir = folder / "server_keys"
         self.keys = client_folder(self.server_dir, folder / "client")
         self.proc: subprocess.Popen | None = None
