@@ -38,6 +38,7 @@ driver:
     baskets: {}                  # name: [x, y, z] middle of that tub's floor (cell frame), one per category
     carry_height_m: 0.6          # TCP over the tub floor while carrying over it
     release_above_floor_m: 0.1   # TCP over the tub floor when the gripper opens (the garment rests there)
+    raise_before_carry_m: 0.1    # straight up from the lift before the carriage rides to the tub
     rail:                        # the linear track under the pedestal (docs/cell.md); travel [0, 0] = fixed base
       travel_m: [0.0, 0.0]
       units_per_m: 0.0           # the controller's extension-axis units per metre (required with a rail)

@@ -83,6 +83,7 @@ class RealmanConfig:
     baskets: dict = field(default_factory=dict)
     carry_height_m: float = 0.6
     release_above_floor_m: float = 0.1
+    raise_before_carry_m: float = 0.1  # straight up from the lift before the carriage rides, clear of the furniture
     rail: RailDriverConfig = field(default_factory=RailDriverConfig)
     workspace_min_m: list[float] | None = None  # where garments lie (the loop's region of interest)
     workspace_max_m: list[float] | None = None
@@ -159,6 +160,8 @@ def validate(cfg: BridgeConfig) -> BridgeConfig:
                 f"{rail.speed_percent} % is above safety.max_speed_percent ({s.max_speed_percent} %) or not positive")
     require(r.carry_height_m > r.release_above_floor_m > 0, "driver.realman.carry_height_m",
             f"need carry_height_m > release_above_floor_m > 0, got {r.carry_height_m}, {r.release_above_floor_m}")
+    require(0 <= r.raise_before_carry_m <= 0.3, "driver.realman.raise_before_carry_m",
+            f"must be in [0, 0.3] m, got {r.raise_before_carry_m}")
     for key in ("speed_percent", "approach_speed_percent"):
         v = getattr(r, key)
         require(0 < v <= s.max_speed_percent, f"driver.realman.{key}",

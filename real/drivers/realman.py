@@ -168,14 +168,14 @@ class RealmanDriver(Driver):
         self._check_running()
         c = self.cfg
         s, floor = carriage_for(self._baskets[basket], tuple(self.cfg.rail.travel_m))
+        raised = self._pose(self._tcp_local() + [0, 0, c.raise_before_carry_m])
         over = self._pose(floor + [0, 0, c.carry_height_m])
         down = self._pose(floor + [0, 0, c.release_above_floor_m])
         try:
-            self._plan([over, down])
+            self._plan([raised, over, down])  # every target checked before the first moves
         except Refused as exc:
-            return PlaceResult(False, basket, f"basket unreachable: {exc}")
-        self._run("raise the garment", self.arm.rm_movel, self._pose(self._tcp_local() + [0, 0, 0.1]),
-                  self._speed(c.speed_percent), 0, 0, 1)
+            return PlaceResult(False, basket, f"unreachable on the way to the {basket} basket: {exc}")
+        self._run("raise the garment", self.arm.rm_movel, raised, self._speed(c.speed_percent), 0, 0, 1)
         self._rail(s)
         self._run(f"carry over the {basket} basket", self.arm.rm_movej_p, over, self._speed(c.speed_percent), 0, 0, 1)
         self._run("lower into the basket", self.arm.rm_movel, down, self._speed(c.approach_speed_percent), 0, 0, 1)
@@ -208,6 +208,9 @@ class RealmanDriver(Driver):
     def close(self) -> None:
         self.camera.close()
         self.arm.rm_delete_robot_arm()
+        if self.cfg.tool_frame:  # the SDK's offline solver keeps one tool frame per process: give it the flange back
+            from Robotic_Arm.rm_robot_interface import rm_frame_t
+            self.algo.rm_algo_set_toolframe(rm_frame_t("Arm_Tip", [0.0] * 6, 0.0, 0.0, 0.0, 0.0))
 
     # --- helpers -------------------------------------------------------------------------------------
     @property

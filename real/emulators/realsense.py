@@ -85,7 +85,7 @@ def write_recording(path: str | Path, rgb: list[np.ndarray], depth_raw: list[np.
             f.timestamp, f.domain, f.frame_number = stamp * 1000.0, rs.timestamp_domain.global_time, n
             f.profile = profile.as_video_stream_profile()
             sensor.on_video_frame(f)
-        time.sleep(0.002)  # let the recorder write each set (playback hands them out one per request)
+        time.sleep(1.0 / fps)  # at the camera's rate: the recorder keeps up, and the file's times are a camera's
     for r in recorded.values():
         r.stop()
         r.close()

@@ -29,3 +29,16 @@ def extrinsics(tmp_path):
     T[:3, 3] = [0.4, 0.0, 1.2]
     path.write_text(yaml.safe_dump({"T_base_cam": T.tolist()}))
     return str(path)
+
+
+@pytest.fixture(autouse=True)
+def flange_tool_frame():
+    """The SDK's offline solver keeps one tool frame per process; a test that leaves one set (a driver it did not
+    close) must not change the next test's kinematics."""
+    yield
+    try:
+        from Robotic_Arm.rm_robot_interface import Algo, rm_force_type_e, rm_frame_t, rm_robot_arm_model_e
+    except ImportError:
+        return
+    Algo(rm_robot_arm_model_e.RM_MODEL_RM_65_E, rm_force_type_e.RM_MODEL_RM_B_E).rm_algo_set_toolframe(
+        rm_frame_t("Arm_Tip", [0.0] * 6, 0.0, 0.0, 0.0, 0.0))

@@ -162,3 +162,15 @@ def test_a_lost_controller_connection_is_an_error_naming_it(emulator, extrinsics
         d.state()
     with pytest.raises(RobotError, match="go home: (no reply from the controller|sending to the controller failed)"):
         d.home()
+
+
+def test_a_placement_with_a_target_out_of_reach_is_refused_before_the_arm_moves(emulator, extrinsics):
+    controller, port = emulator()
+    controller.object_width = 400
+    d = driver(extrinsics, port, raise_before_carry_m=0.3)  # 0.45 m over the point: beyond the gripper's reach
+    assert d.pick(POINT, APPROACH).holding
+    n = len(controller.commands)
+    r = d.place("top")
+    assert not r.released and r.reason.startswith("unreachable on the way to the top basket")
+    assert not any(c["command"].startswith(("move", "expand_set")) for c in controller.commands[n:])
+    d.close()

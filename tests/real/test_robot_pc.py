@@ -67,7 +67,8 @@ def cell(tmp_path_factory):
     driver = {"name": "realman",
               "realman": {"ip": "127.0.0.1", "port": server.server_address[1], "tool_frame": "grip",
                           "speed_percent": 50, "approach_speed_percent": 30, "gripper_timeout_s": 3,
-                          "lift_height_m": 0.2, "carry_height_m": 0.6, "release_above_floor_m": 0.2,
+                          # heights the RM65-B reaches with its 0.135 m gripper over the whole served region
+                          "lift_height_m": 0.1, "carry_height_m": 0.6, "release_above_floor_m": 0.2,
                           "baskets": tubs, "workspace_min_m": data["lo"].tolist(), "workspace_max_m": data["hi"].tolist(),
                           "rail": {"travel_m": [-1.3, 1.3], "units_per_m": 1000.0, "speed_percent": 50}},
               "camera": {"width": size, "height": data["rgb"].shape[0], "fps": 30, "warmup_frames": 0,
