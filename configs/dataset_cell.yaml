@@ -8,7 +8,7 @@
 #   python -m sim.generate --config configs/dataset_cell.yaml --out data/cell_test --seed 2 --scenes 200
 dataset:
   cell: configs/sim_trials.yaml
-  scenes: 800
+  scenes: 1900           # the paper's MIGG scale: about 1,900 groups, 15,200 images
   test_fraction: 0.0     # the folder is one split; validation and test are their own seeds
   seed: 0
 scene:

@@ -1,6 +1,6 @@
 # GraspALL as shipped (checkpoints/graspall.pt), trained then its batch-norm statistics recomputed:
-#   python -m graspall.train --config configs/graspall.yaml --data data/cell --val data/cell_val --out runs/cell_graspall_long
-#   python -m graspall.recalibrate --checkpoint runs/cell_graspall_long/model.pt --data data/cell --out checkpoints/graspall.pt
+#   python -m graspall.train --config configs/graspall.yaml --data data/cell --val data/cell_val --out runs/cell1900_graspall
+#   python -m graspall.recalibrate --checkpoint runs/cell1900_graspall/model.pt --data data/cell --out checkpoints/graspall.pt
 # The paper's model plus one change of ours, depth_skips (configs/models/graspall_paper.yaml is the paper's as written).
 # Every key is optional; the values are the code defaults (graspall/model/config.py) written out,
 # except depth_skips (off in the code, so checkpoints of the paper's model load as they were).
