@@ -50,6 +50,12 @@ CONTROLLER_ERRORS = {
 }
 
 
+def use_flange(algo) -> None:
+    """Set the SDK's offline solver back to the flange (no tool). Its tool frame is one per process."""
+    from Robotic_Arm.rm_robot_interface import rm_frame_t
+    algo.rm_algo_set_toolframe(rm_frame_t("Arm_Tip", [0.0] * 6, 0.0, 0.0, 0.0, 0.0))
+
+
 def describe(code: int) -> str:
     return RETURN_CODES.get(code, f"unknown return code {code}")
 
@@ -208,9 +214,8 @@ class RealmanDriver(Driver):
     def close(self) -> None:
         self.camera.close()
         self.arm.rm_delete_robot_arm()
-        if self.cfg.tool_frame:  # the SDK's offline solver keeps one tool frame per process: give it the flange back
-            from Robotic_Arm.rm_robot_interface import rm_frame_t
-            self.algo.rm_algo_set_toolframe(rm_frame_t("Arm_Tip", [0.0] * 6, 0.0, 0.0, 0.0, 0.0))
+        if self.cfg.tool_frame:  # the solver's tool frame is process-wide: give the flange back
+            use_flange(self.algo)
 
     # --- helpers -------------------------------------------------------------------------------------
     @property

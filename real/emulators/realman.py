@@ -298,7 +298,7 @@ def _work_frame(c, m, conn):
 
 def _tool_frame(c, m, conn):
     with c.lock:
-        offset = int(round(c.tool_frames[c.tool] * MILLI * MILLI))  # 0.001 mm
+        offset = _micro(c.tool_frames[c.tool])
         return {"payload": 0, "pose": [0, 0, offset, 0, 0, 0], "position": [0, 0, 0], "state": "current_tool_frame",
                 "tool_name": c.tool}
 
@@ -308,7 +308,13 @@ def _install_pose(c, m, conn):
 
 
 def _milli(values) -> list[int]:
+    """Degrees or radians in the protocol's thousandths."""
     return [int(round(float(v) * MILLI)) for v in values]
+
+
+def _micro(metres: float) -> int:
+    """Metres in the protocol's 0.001 mm."""
+    return int(round(float(metres) * MILLI * MILLI))
 
 
 # The RM65-B's modified Denavit-Hartenberg table (docs/rm65b.md): per joint alpha (deg), a (m), d (m), offset (deg).
@@ -317,7 +323,7 @@ DH_RM65B = ((0.0, 0.0, 0.2405, 0.0), (90.0, 0.0, 0.0, 90.0), (0.0, 0.256, 0.0, 9
 
 
 def _dh(c, m, conn):
-    rows = {f"joint_{i + 1}": [int(round(al * MILLI)), int(round(a * MILLI * MILLI)), int(round(d * MILLI * MILLI)),
+    rows = {f"joint_{i + 1}": [int(round(al * MILLI)), _micro(a), _micro(d),
                                int(round(off * MILLI))] for i, (al, a, d, off) in enumerate(DH_RM65B)}
     return {"command": "get_DH_data", **rows}
 
@@ -327,7 +333,7 @@ def _arm_state(c, m, conn):
         pose = c.pose()
         return {"arm_state": {"err": [c.arm_err], "arm_err": c.arm_err, "sys_err": ERR_NONE,
                               "joint": _milli(c.joints),
-                              "pose": [int(round(v * MILLI * MILLI)) for v in pose[:3]] + _milli(pose[3:])},
+                              "pose": [_micro(v) for v in pose[:3]] + _milli(pose[3:])},
                 "state": "current_arm_state"}
 
 
@@ -404,7 +410,7 @@ def _gripper_release(c, m, conn):
 
 def _gripper_pick(c, m, conn):
     with c.lock:
-        stop_at = max(GRIPPER_CLOSED, c.object_width) if c.object_width else GRIPPER_CLOSED
+        stop_at = max(GRIPPER_CLOSED, c.object_width)  # on the object, or fully closed on nothing
     return _gripper_to(c, stop_at, m.get("speed"), conn)
 
 

@@ -37,8 +37,8 @@ def flange_tool_frame():
     close) must not change the next test's kinematics."""
     yield
     try:
-        from Robotic_Arm.rm_robot_interface import Algo, rm_force_type_e, rm_frame_t, rm_robot_arm_model_e
+        from Robotic_Arm.rm_robot_interface import Algo, rm_force_type_e, rm_robot_arm_model_e
     except ImportError:
         return
-    Algo(rm_robot_arm_model_e.RM_MODEL_RM_65_E, rm_force_type_e.RM_MODEL_RM_B_E).rm_algo_set_toolframe(
-        rm_frame_t("Arm_Tip", [0.0] * 6, 0.0, 0.0, 0.0, 0.0))
+    from real.drivers.realman import use_flange
+    use_flange(Algo(rm_robot_arm_model_e.RM_MODEL_RM_65_E, rm_force_type_e.RM_MODEL_RM_B_E))

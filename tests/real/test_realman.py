@@ -8,7 +8,7 @@ import yaml
 from graspall.config import ConfigError
 from graspall.hal import RobotError, StoppedError
 from real.config import BridgeConfig, CameraConfig, RealmanConfig, SafetyConfig, validate
-from real.drivers.realman import RealmanDriver
+from real.drivers.realman import RealmanDriver, use_flange
 from real.safety import Refused, Safety
 
 pytest.importorskip("Robotic_Arm")
@@ -219,7 +219,6 @@ def test_configuration_faults_are_named(extrinsics, tmp_path):
 
 
 def test_the_tool_frame_is_selected_at_connect_and_the_offline_solver_uses_it(extrinsics):
-    from Robotic_Arm.rm_robot_interface import rm_frame_t
     pose = [0.35, 0.0, 0.1, 3.14159, 0.0, 0.0]
     q_flange = np.deg2rad(ALGO.rm_algo_inverse_kinematics(rm_inverse_kinematics_params_t(HOME, pose, 1))[1][:6])
     arm = RecordingArm()
@@ -232,4 +231,4 @@ def test_the_tool_frame_is_selected_at_connect_and_the_offline_solver_uses_it(ex
         q_tool = d._plan([pose])[0]
         assert np.max(np.abs(np.array(q_tool) - q_flange)) > np.deg2rad(5)
     finally:  # the SDK's offline solver keeps one tool frame per process: give the other tests the flange back
-        ALGO.rm_algo_set_toolframe(rm_frame_t("Arm_Tip", [0.0] * 6, 0.0, 0.0, 0.0, 0.0))
+        use_flange(ALGO)

@@ -115,7 +115,7 @@ def test_a_stop_cuts_a_blocking_move_short_and_no_motion_follows_until_home(emul
     d = driver(extrinsics, port)
     threading.Timer(0.3, d.stop).start()  # the server's stop arriving while the blocking move runs
     with pytest.raises(StoppedError):
-        d.arm_move = d._run("swing", d.arm.rm_movej, [120.0, 15.0, 85.0, 0.0, 80.0, 0.0], 10, 0, 0, 1)
+        d._run("swing", d.arm.rm_movej, [120.0, 15.0, 85.0, 0.0, 80.0, 0.0], 10, 0, 0, 1)
     stopped_at = controller.joints.copy()
     assert 0 < stopped_at[0] < 120
     time.sleep(0.2)
