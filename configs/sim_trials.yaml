@@ -15,6 +15,10 @@ protocol:                # graspall/protocol.py: the same object run_real.py and
   closer_look_m: 0.0     # > 0: vote on a second segmentation of a window this wide around the point (off: measured worse)
 seed: 10000
 settle_after_place_s: 0.6
+rest:                    # while a garment moves, resting ones clear of it leave the simulation (docs/pybullet_cloth.md)
+  park: true
+  clearance_m: 0.1       # woken when the moving cloth's bounding box comes this near; parked beyond twice this
+  check_every_s: 0.02
 rail:
   travel_m: [-1.3, 1.3]  # carriage range along the furniture edge (cell y)
   speed_mps: 1.2

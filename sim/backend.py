@@ -36,6 +36,7 @@ class SimRobot(Robot):
         self.last_lifted: int | None = None  # cloth body the last pick lifted (for the judge)
         self.realtime = False  # pace motion to the wall clock, as the real arm moves (the sim twin's option)
         self.before_lowering: Callable[[], None] | None = None  # called over the tub (pictures, tests)
+        self._released: int | None = None  # the cloth this placement let go of, still falling
 
     # --- the interface -----------------------------------------------------------------------------
     @property
@@ -52,6 +53,7 @@ class SimRobot(Robot):
         if self.light is None:
             raise RobotError("no light set for this scene: call set_light() first")
         t0 = time.perf_counter()
+        self.tw.wake_all()
         cam = self.tw.state.camera
         radiance, base = render_group(self.tw.client, cam, [self.light])
         rgb = record(radiance[0], self.tw.cfg.world, self.rng).rgb
@@ -74,6 +76,7 @@ class SimRobot(Robot):
         self._check_running()
         arm = self.tw.arm
         self.last_lifted = None
+        self.tw.wake_all()
         t0 = time.perf_counter()
         s, local = carriage_for(np.asarray(point_base, dtype=np.float64), arm.rail_travel)
         plan = plan_pick(local, approach_height_m, self.tw.cfg.arm, arm.q)
@@ -106,18 +109,25 @@ class SimRobot(Robot):
         self.timing["planning_s"] += time.perf_counter() - t0
         if isinstance(plan, str):
             arm.open_gripper(self._step)  # it cannot be carried forever: it drops where it is
+            self.tw.wake_all()
             return PlaceResult(False, basket, f"basket unreachable: {plan}")
         carry_here, carry_there, lowering = plan
-        self._move(carry_here)
-        self._rail(s)
-        self._move(carry_there)
-        self._timed_settle(cfg.arm.swing_settle_s)
-        if self.before_lowering is not None:
-            self.before_lowering()
-        for q in lowering:  # slowly, so the cloth piles onto the tub floor instead of swinging
-            self._move(q, cfg.arm.lower_speed_scale)
-        arm.open_gripper(self._step)
-        self._timed_settle(cfg.settle_after_place_s)
+        try:
+            self._move(carry_here)
+            self._rail(s)
+            self._move(carry_there)
+            self._timed_settle(cfg.arm.swing_settle_s)
+            if self.before_lowering is not None:
+                self.tw.wake_all()
+                self.before_lowering()
+            for q in lowering:  # slowly, so the cloth piles onto the tub floor instead of swinging
+                self._move(q, cfg.arm.lower_speed_scale)
+            self._released = arm.pinch.main_body()
+            arm.open_gripper(self._step)
+            self._timed_settle(cfg.settle_after_place_s)
+        finally:
+            self._released = None
+            self.tw.wake_all()
         return PlaceResult(True, basket)
 
     def home(self) -> None:
@@ -158,13 +168,18 @@ class SimRobot(Robot):
     def _step(self) -> None:
         self._check_running()  # a stop takes effect at the next control step, mid-motion
         t0 = time.perf_counter()
-        self.tw.step()
+        self.tw.step(self._moving())
         self.timing["physics_s"] += time.perf_counter() - t0
 
     def _timed_settle(self, seconds: float) -> None:
         t0 = time.perf_counter()
-        self.tw.settle(seconds)
+        self.tw.settle(seconds, self._moving())
         self.timing["physics_s"] += time.perf_counter() - t0
+
+    def _moving(self) -> int | None:
+        """The cloth in motion: the one held, else the one this placement let go of."""
+        held = self.tw.arm.pinch.main_body()
+        return held if held is not None else self._released
 
     def _move(self, q: np.ndarray, speed_scale: float | None = None) -> list[list[float]]:
         """Follow the joint path; the cloth is stepped along only while the gripper holds some.

@@ -271,6 +271,11 @@ def validate_trials(cfg: "TrialConfig") -> "TrialConfig":
     require(0 <= b.lay_m <= b.depth_m - 0.1, "baskets.lay_m", f"must be in [0, depth_m - 0.1] m, got {b.lay_m}")
     require(a.swing_settle_s >= 0, "arm.swing_settle_s", f"must be >= 0 s, got {a.swing_settle_s}")
     require(0 < b.inside_fraction < 1, "baskets.inside_fraction", f"must be in (0, 1), got {b.inside_fraction}")
+    rest = cfg.rest
+    require(0.02 <= rest.clearance_m <= 1.0, "rest.clearance_m", f"must be in [0.02, 1.0] m, got {rest.clearance_m}")
+    require(0 < rest.check_every_s <= rest.clearance_m / 3.0, "rest.check_every_s",
+            f"must be in (0, clearance_m / 3 m/s = {rest.clearance_m / 3.0:.3f}] s (cloth moving at up to 3 m/s must "
+            f"not cross the clearance between two checks), got {rest.check_every_s}")
     return cfg
 
 
@@ -370,6 +375,14 @@ class BasketConfig:
 
 
 @dataclass
+class RestConfig:
+    """Resting cloth out of the simulation while another garment moves clear of it (a speed-up, not physics)."""
+    park: bool = True  # take resting garments far from the moving cloth out of the simulation
+    clearance_m: float = 0.1  # woken when the moving cloth's bounding box comes this near; parked beyond twice this
+    check_every_s: float = 0.02  # how often the distance is checked (at 3 m/s cloth moves 6 cm in that time)
+
+
+@dataclass
 class TrialConfig:
     world: SimConfig = field(default_factory=SimConfig)  # scene, camera, light, sensor of the trials
     arm: ArmConfig = field(default_factory=ArmConfig)
@@ -379,3 +392,4 @@ class TrialConfig:
     protocol: TrialProtocol = field(default_factory=TrialProtocol)  # bins, trials, rounds, the loop's settings
     seed: int = 10_000  # the schedule's scenes and lights; disjoint from dataset seeds by default
     settle_after_place_s: float = 0.6  # before the judge looks: the released garment comes to rest
+    rest: RestConfig = field(default_factory=RestConfig)

@@ -61,21 +61,28 @@ def _transform(xyz, rpy) -> np.ndarray:
 _ORIGINS = [_transform(j.xyz, j.rpy) for j in JOINTS]
 
 
-def _rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    T = np.eye(4)
-    T[:2, :2] = [[c, -s], [s, c]]
-    return T
-
-
 def joint_frames(q: np.ndarray) -> list[np.ndarray]:
     """Base-frame transforms of each joint frame after its rotation (6 x (4, 4))."""
     T = np.eye(4)
     frames = []
     for origin, angle in zip(_ORIGINS, q):
-        T = T @ origin @ _rot_z(angle)
+        c, s = np.cos(angle), np.sin(angle)
+        local = origin.copy()  # origin @ rot_z(angle): only the first two columns turn
+        local[:, 0], local[:, 1] = c * origin[:, 0] + s * origin[:, 1], c * origin[:, 1] - s * origin[:, 0]
+        T = T @ local
         frames.append(T)
     return frames
+
+
+def _tcp_and_joint_axes(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """TCP position, gripper axis (both (3,)), joint axes and joint origins ((6, 3) each) from one FK pass:
+    what the IK's residual and its geometric Jacobian need, without recomputing the frames for each."""
+    frames = joint_frames(q)
+    axes = np.array([F[:3, 2] for F in frames])
+    origins = np.array([F[:3, 3] for F in frames])
+    end = frames[-1]
+    tcp = end[:3, 3] + TCP_OFFSET_M * end[:3, 2]
+    return tcp, end[:3, 2].copy(), axes, origins
 
 
 def forward_kinematics(q: np.ndarray, tcp: bool = False) -> np.ndarray:
@@ -89,18 +96,6 @@ def forward_kinematics(q: np.ndarray, tcp: bool = False) -> np.ndarray:
 def pose_to_sdk(T: np.ndarray) -> list[float]:
     """[x, y, z (m), rx, ry, rz (rad)] as Realman's SDK reports poses (scipy extrinsic 'xyz')."""
     return [*T[:3, 3].tolist(), *Rotation.from_matrix(T[:3, :3]).as_euler("xyz").tolist()]
-
-
-def jacobian(q: np.ndarray, tcp: bool = True) -> np.ndarray:
-    """(6, 6) geometric Jacobian [linear; angular] of the flange or TCP in the base frame."""
-    frames = joint_frames(q)
-    end = forward_kinematics(q, tcp)[:3, 3]
-    J = np.zeros((6, 6))
-    for i, F in enumerate(frames):
-        axis, origin = F[:3, 2], F[:3, 3]
-        J[:3, i] = np.cross(axis, end - origin)
-        J[3:, i] = axis
-    return J
 
 
 class UnreachableError(ValueError):
@@ -145,18 +140,26 @@ def solve_pointing(point: np.ndarray, direction: np.ndarray, q_seed: np.ndarray,
                                f"({REACH_M + TCP_OFFSET_M:.2f} m from the shoulder with the gripper)")
     q6 = float(np.clip(q_seed[5], -JOINT_LIMITS[5], JOINT_LIMITS[5]))
 
+    cache: dict[bytes, tuple] = {}  # least_squares asks for the Jacobian where it has just evaluated
+
+    def kinematics(q5: np.ndarray) -> tuple:
+        key = q5.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = _tcp_and_joint_axes(np.append(q5, q6))
+        return cache[key]
+
     def residual(q5: np.ndarray) -> np.ndarray:
-        T = forward_kinematics(np.append(q5, q6), tcp=True)
-        return np.concatenate([point - T[:3, 3], _ORIENTATION_WEIGHT * np.cross(T[:3, 2], down)])
+        tcp, z, _, _ = kinematics(q5)
+        return np.concatenate([point - tcp, _ORIENTATION_WEIGHT * np.cross(z, down)])
 
     def jac(q5: np.ndarray) -> np.ndarray:
-        q = np.append(q5, q6)
-        T = forward_kinematics(q, tcp=True)
-        J = jacobian(q)[:, :5]
-        z = T[:3, 2]
+        tcp, z, axes, origins = kinematics(q5)
+        w = axes[:5]
+        linear = np.cross(w, tcp - origins[:5])  # (5, 3): each joint's contribution to the TCP velocity
         # d(z x down)/dq = (w x z) x down for each joint's angular velocity w.
-        dz = np.stack([np.cross(np.cross(J[3:, i], z), down) for i in range(5)], axis=1)
-        return np.vstack([-J[:3], _ORIENTATION_WEIGHT * dz])
+        dz = np.cross(np.cross(w, z), down)
+        return np.vstack([-linear.T, _ORIENTATION_WEIGHT * dz.T])
 
     lo, hi = -JOINT_LIMITS[:5], JOINT_LIMITS[:5]
     best: IKSolution | None = None

@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
+import pybullet
 
 from graspall.protocol import bin_label, bin_of
 from sim.baskets import Basket, basket_layout, build_basket
@@ -48,6 +49,7 @@ class TrialWorld:
         self.arm: SimArm | None = None
         self.baskets: list[Basket] = []
         self.placed: set[int] = set()  # cloth bodies that have been put in a basket
+        self._steps = 0  # physics steps taken (the resting cloth is checked every few)
 
     @property
     def client(self):
@@ -70,7 +72,7 @@ class TrialWorld:
                   categories: list[str] | None = None) -> SceneState:
         """Settle a new scene on the reachable patch, then stand the arm and the baskets beside it."""
         self.state = self.world.build_scene(rng, scene_type, categories, surface_override=self._reachable_patch)
-        self.placed = set()
+        self.placed, self._steps = set(), 0
         T = cell_frame(self.cfg, self.state.layout)
         yaw = float(np.arctan2(T[1, 0], T[0, 0]))
         c, r = self.client, self.cfg.rail
@@ -88,11 +90,54 @@ class TrialWorld:
             self.arm.ignore_collisions_with(g.body)
         return self.state
 
-    def step(self) -> None:
+    def step(self, moving: int | None = None) -> None:
+        """One physics step; ``moving`` is the cloth body in motion (held or just let go), if any.
+
+        Contact with the furniture is most of a step's cost, and resting cloth is not moved by
+        what happens out of its reach, so while a garment moves the others are parked out of the
+        simulation or woken by their distance from it (``rest`` in the config), checked every
+        ``rest.check_every_s``. They are all put back, as they lay, before anything looks at the
+        scene (``wake_all``).
+        """
+        if moving is not None and self.cfg.rest.park and self._steps % self._check_every == 0:
+            self._park_clear_of(moving)
+        self._steps += 1
         self.client.stepSimulation()
 
-    def settle(self, seconds: float) -> None:
+    def settle(self, seconds: float, moving: int | None = None) -> None:
         for _ in range(int(round(seconds / self.cfg.world.scene.physics_dt))):
+            self.step(moving)
+
+    @property
+    def _check_every(self) -> int:
+        return max(1, int(round(self.cfg.rest.check_every_s / self.cfg.world.scene.physics_dt)))
+
+    def _park_clear_of(self, moving: int) -> None:
+        """Park resting garments more than twice ``rest.clearance_m`` from the moving cloth's bounding box,
+        wake parked ones it comes within ``rest.clearance_m`` of (the margin keeps a garment from flickering)."""
+        c, clear = self.client, self.cfg.rest.clearance_m
+        v = np.asarray(c.getMeshData(moving, -1, flags=pybullet.MESH_DATA_SIMULATION_MESH)[1], dtype=np.float64)
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        for g in self.state.garments:
+            if g.body == moving:
+                continue
+            w = g.vertices(c)
+            gap = float(np.max(np.maximum(lo - w.max(axis=0), w.min(axis=0) - hi)))  # < 0: the boxes overlap
+            if g.parked is not None and gap < clear:
+                g.unpark(c)
+            elif g.parked is None and gap > 2 * clear:
+                g.park(c)
+
+    def wake_all(self) -> None:
+        """Put every parked garment back where it lay (before the scene is seen, picked from or judged).
+
+        One physics step follows when any was parked: the renderer draws cloth from a copy of its
+        vertices that only a step updates, so without it the next frame would miss the garment.
+        """
+        parked = [g for g in self.state.garments if g.parked is not None]
+        for g in parked:
+            g.unpark(self.client)
+        if parked:
             self.client.stepSimulation()
 
     def garment(self, body: int) -> Garment:
@@ -109,6 +154,7 @@ class TrialWorld:
         """Did the lifted garment land in its own basket? Decided from the cloth's vertices."""
         if lifted_body is None:
             return Outcome(False, "nothing was lifted", None, 0.0)
+        self.wake_all()
         g = self.garment(lifted_body)
         if basket_name is None:
             return Outcome(False, "not placed", g.category, 0.0)

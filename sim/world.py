@@ -29,6 +29,9 @@ from sim.scenes import SceneLayout, build_layout, sample_layout
 from sim.textures import save_texture
 
 
+# A parked garment falls freely from PARKING_HEIGHT_M above where it lay, moved PARKING_SPACING_M x its
+# instance id along world x: beyond the room (an 8 m floor) and apart from every other parked garment.
+PARKING_SPACING_M, PARKING_HEIGHT_M = 1000.0, 10_000.0
 BLOWN_UP_SPEED_MPS = 10.0  # a drop from 0.5 m lands at 3 m/s; anything far faster is an exploding cloth
 
 
@@ -44,11 +47,31 @@ class Garment:
     category: str
     category_id: int  # 1..K from the config's category list; the semantic mask's value
     sample: GarmentSample = field(repr=False)
+    parked: np.ndarray | None = field(default=None, repr=False)  # (V, 3) where it lies while parked (``park``)
 
     def vertices(self, client) -> np.ndarray:
-        """(V, 3) world positions of the simulated cloth vertices."""
+        """(V, 3) world positions of the cloth vertices (where it lies, while it is parked)."""
+        if self.parked is not None:
+            return self.parked.copy()
         _, verts = client.getMeshData(self.body, -1, flags=pybullet.MESH_DATA_SIMULATION_MESH)
         return np.asarray(verts, dtype=np.float64)
+
+    def park(self, client) -> None:
+        """Move the cloth out of everyone's reach, so that it touches nothing while it is parked.
+
+        Cloth in contact costs several times what free cloth does (docs/pybullet_cloth.md); parked,
+        it falls freely, far from the scene and from every other parked garment (each has its
+        own place, by instance id), and is not drawn. ``unpark`` puts it back, still.
+        """
+        self.parked = self.vertices(client)
+        away = np.array([PARKING_SPACING_M * self.instance_id, 0.0, PARKING_HEIGHT_M])
+        client.resetMeshData(self.body, vertices=(self.parked + away).tolist())
+
+    def unpark(self, client) -> None:
+        """Put a parked garment back exactly where it lay, at rest (its fall's velocity taken away)."""
+        client.resetBaseVelocity(self.body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])  # zeroes every node's velocity
+        client.resetMeshData(self.body, vertices=self.parked.tolist())
+        self.parked = None
 
 
 @dataclass

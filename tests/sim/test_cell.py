@@ -13,7 +13,7 @@ from sim.backend import OracleSegmenter
 from sim.config import TrialConfig, validate_trials
 from sim.trials import TrialWorld, preflight
 
-from .test_trials import _cfg, _robot  # one small trial world and scene helper for the trial tests
+from .test_trials import _cfg, _oracle_point, _robot  # one small trial world and scene helper for the trial tests
 
 APPROACH = TrialProtocol().approach_height_m
 
@@ -119,4 +119,72 @@ def test_the_default_cell_passes_its_preflight():
     with pytest.raises(ConfigError, match="rail.centre_along_edge_m"):
         cfg = TrialConfig()
         cfg.rail.centre_along_edge_m = {"sofa": 0.0}
+        validate_trials(cfg)
+
+
+def _move_cloth(tw, garment, offset) -> None:
+    tw.client.resetMeshData(garment.body, vertices=(garment.vertices(tw.client) + offset).tolist())
+
+
+def test_resting_cloth_leaves_the_simulation_while_another_moves_clear_and_wakes_when_it_comes_near(tw):
+    _robot(tw, 21, ["sock", "top"], "sofa")
+    sock, top = tw.state.garments
+    lay = top.vertices(tw.client)
+    every = tw._check_every
+    _move_cloth(tw, sock, [0.0, 0.0, 1.0])  # the sock held high above everything
+    tw.step(moving=sock.body)
+    assert top.parked is not None, "the top, far from the moving sock, is parked"
+    assert np.linalg.norm(top.vertices(tw.client) - lay, axis=1).max() == 0.0 and \
+        tw.client.getMeshData(top.body, -1)[1][0][2] > 1000.0, "out of everything's reach, its lay remembered"
+    for _ in range(3 * every):
+        tw.step(moving=sock.body)
+    assert np.array_equal(top.vertices(tw.client), lay), "a parked garment stays exactly where it lay"
+    # Within twice the clearance but not within it: still parked (the margin keeps it from flickering).
+    clear = tw.cfg.rest.clearance_m
+    sock_v = sock.vertices(tw.client)
+    _move_cloth(tw, sock, [0.0, 0.0, lay[:, 2].max() + 1.5 * clear - sock_v[:, 2].min()])
+    for _ in range(every):
+        tw.step(moving=sock.body)
+    assert top.parked is not None
+    _move_cloth(tw, sock, [0.0, 0.0, -clear])  # now 0.5 x clearance above the top's box
+    for _ in range(every):
+        tw.step(moving=sock.body)
+    assert top.parked is None, "the top is back before the sock reaches it"
+    assert np.linalg.norm(top.vertices(tw.client) - lay, axis=1).max() < 0.002, "it came back as it lay, at rest"
+
+
+def test_a_garment_carried_to_its_tub_leaves_the_others_as_they_lay_and_in_view(tw):
+    robot = _robot(tw, 22, ["sock", "top"], "sofa")
+    lay = {g.body: g.vertices(tw.client) for g in tw.state.garments}
+    g, point = _oracle_point(robot)
+    seen_before = np.bincount(robot.oracle_mask().ravel(), minlength=10)
+    parked_during_carry = []
+    step = tw.step
+    tw.step = lambda moving=None: (step(moving), parked_during_carry.extend(
+        o.parked is not None for o in tw.state.garments if moving is not None and o.body != moving))
+    try:
+        assert robot.pick(point, APPROACH).holding
+        held = tw.garment(robot.last_lifted)
+        assert robot.place(held.category).released
+    finally:
+        tw.step = step
+    (other,) = [o for o in tw.state.garments if o is not held]
+    assert np.mean(parked_during_carry) > 0.5, f"the resting {other.category} was parked for most of the carry"
+    assert all(o.parked is None for o in tw.state.garments), "every garment is back once the placement ends"
+    assert tw.judge(robot.last_lifted, held.category).success
+    moved = np.linalg.norm(other.vertices(tw.client) - lay[other.body], axis=1)
+    assert np.median(moved) < 0.005, f"the {other.category} lies where it lay"
+    robot.observe()
+    seen = int((robot.oracle_mask() == other.category_id).sum())
+    assert seen >= 0.95 * seen_before[other.category_id], f"the {other.category} is drawn again in the next frame"
+
+
+@pytest.mark.parametrize("key,value,message", [
+    ("clearance_m", 0.0, r"rest\.clearance_m: must be in \[0\.02, 1\.0\] m"),
+    ("check_every_s", 0.5, r"rest\.check_every_s: must be in \(0, clearance_m / 3 m/s"),
+])
+def test_a_parking_rule_that_could_miss_the_moving_cloth_is_refused(key, value, message):
+    cfg = TrialConfig()
+    setattr(cfg.rest, key, value)
+    with pytest.raises(ConfigError, match=message):
         validate_trials(cfg)
