@@ -1,12 +1,16 @@
-# Baseline: two-stream segmentation network, trained like GraspALL (same data, steps, batch, seed).
-# python -m graspall.train --config configs/models/two_stream.yaml --data data/cell --val data/cell_val --out runs/two_stream
+# Baseline: two-stream segmentation network, trained like the shipped GraspALL (same data, steps, batch,
+# seed, flips and turns, then the batch-norm statistics recomputed):
+# python -m graspall.train --config configs/models/two_stream.yaml --data data/cell --val data/cell_val --out runs/cell1900_two_stream
+# python -m graspall.recalibrate --checkpoint runs/cell1900_two_stream/model.pt --data data/cell --out checkpoints/baselines/two_stream.pt
 model:
   architecture: two-stream
   input_size: 128
   width: 16    # two full encoders at 16 match GraspALL's inference size (~0.47 M parameters)
 train:
-  steps: 3000
+  steps: 6000
   batch_size: 16
   lr: 0.002
   seed: 0
   checkpoint_every: 250
+  log_every: 25
+  transpose: true       # with the flips: all 8 right-angle turns and mirrors, as GraspALL
