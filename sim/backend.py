@@ -36,7 +36,6 @@ class SimRobot(Robot):
         self.last_lifted: int | None = None  # cloth body the last pick lifted (for the judge)
         self.realtime = False  # pace motion to the wall clock, as the real arm moves (the sim twin's option)
         self.before_lowering: Callable[[], None] | None = None  # called over the tub (pictures, tests)
-        self._released: int | None = None  # the cloth this placement let go of, still falling
 
     # --- the interface -----------------------------------------------------------------------------
     @property
@@ -107,12 +106,11 @@ class SimRobot(Robot):
         s, local = carriage_for(arm.to_cell(self.tw.basket(basket).centre), arm.rail_travel)
         plan = plan_place(local, forward_kinematics(arm.q, tcp=True)[:2, 3], cfg, arm.q)
         self.timing["planning_s"] += time.perf_counter() - t0
-        if isinstance(plan, str):
-            arm.open_gripper(self._step)  # it cannot be carried forever: it drops where it is
-            self.tw.wake_all()
-            return PlaceResult(False, basket, f"basket unreachable: {plan}")
-        carry_here, carry_there, lowering = plan
-        try:
+        try:  # however it ends, the garments parked while this one moved are back where they lay
+            if isinstance(plan, str):
+                arm.open_gripper(self._step)  # it cannot be carried forever: it drops where it is
+                return PlaceResult(False, basket, f"basket unreachable: {plan}")
+            carry_here, carry_there, lowering = plan
             self._move(carry_here)
             self._rail(s)
             self._move(carry_there)
@@ -122,11 +120,10 @@ class SimRobot(Robot):
                 self.before_lowering()
             for q in lowering:  # slowly, so the cloth piles onto the tub floor instead of swinging
                 self._move(q, cfg.arm.lower_speed_scale)
-            self._released = arm.pinch.main_body()
+            released = arm.pinch.main_body()
             arm.open_gripper(self._step)
-            self._timed_settle(cfg.settle_after_place_s)
+            self._timed_settle(cfg.settle_after_place_s, moving=released)  # it is still falling into the tub
         finally:
-            self._released = None
             self.tw.wake_all()
         return PlaceResult(True, basket)
 
@@ -168,18 +165,14 @@ class SimRobot(Robot):
     def _step(self) -> None:
         self._check_running()  # a stop takes effect at the next control step, mid-motion
         t0 = time.perf_counter()
-        self.tw.step(self._moving())
+        self.tw.step(self.tw.arm.pinch.main_body())  # the held cloth is the one moving
         self.timing["physics_s"] += time.perf_counter() - t0
 
-    def _timed_settle(self, seconds: float) -> None:
+    def _timed_settle(self, seconds: float, moving: int | None = None) -> None:
+        """Let the world run for ``seconds``; ``moving`` is the cloth in motion (default: the held one)."""
         t0 = time.perf_counter()
-        self.tw.settle(seconds, self._moving())
+        self.tw.settle(seconds, self.tw.arm.pinch.main_body() if moving is None else moving)
         self.timing["physics_s"] += time.perf_counter() - t0
-
-    def _moving(self) -> int | None:
-        """The cloth in motion: the one held, else the one this placement let go of."""
-        held = self.tw.arm.pinch.main_body()
-        return held if held is not None else self._released
 
     def _move(self, q: np.ndarray, speed_scale: float | None = None) -> list[list[float]]:
         """Follow the joint path; the cloth is stepped along only while the gripper holds some.

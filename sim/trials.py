@@ -14,7 +14,6 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
-import pybullet
 
 from graspall.protocol import bin_label, bin_of
 from sim.baskets import Basket, basket_layout, build_basket
@@ -116,7 +115,7 @@ class TrialWorld:
         """Park resting garments more than twice ``rest.clearance_m`` from the moving cloth's bounding box,
         wake parked ones it comes within ``rest.clearance_m`` of (the margin keeps a garment from flickering)."""
         c, clear = self.client, self.cfg.rest.clearance_m
-        v = np.asarray(c.getMeshData(moving, -1, flags=pybullet.MESH_DATA_SIMULATION_MESH)[1], dtype=np.float64)
+        v = self.garment(moving).vertices(c)
         lo, hi = v.min(axis=0), v.max(axis=0)
         for g in self.state.garments:
             if g.body == moving:
