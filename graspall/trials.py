@@ -101,6 +101,7 @@ def summarise(rows: list[dict], bins: list[list[float]], rounds: int) -> dict:
         if not x["success"]:
             key = x["reason"].split(":")[0] if x["reason"] else "unknown"
             key = "only part landed in its basket" if key.startswith("only ") else key
+            key = "a cloth blew up in the simulation" if key.endswith(" cloth blew up in the simulation") else key
             if " was put in the " in key:  # the right garment under the wrong name, or a neighbour lifted
                 key = ("the grasped garment was named wrongly (wrong basket)" if x.get("target") and x["lifted"] == x["target"]
                        else "the pinch lifted another garment (wrong basket)")

@@ -155,9 +155,11 @@ class TrialWorld:
             return Outcome(False, "nothing was lifted", None, 0.0)
         self.wake_all()
         g = self.garment(lifted_body)
+        inside = 0.0 if basket_name is None else float(self.basket(basket_name).inside(g.vertices(self.client)).mean())
+        if g.blown_up(self.client):  # a simulator failure, not the cell's: named apart, still a failed attempt
+            return Outcome(False, f"the {g.category} cloth blew up in the simulation", g.category, inside)
         if basket_name is None:
             return Outcome(False, "not placed", g.category, 0.0)
-        inside = float(self.basket(basket_name).inside(g.vertices(self.client)).mean())
         if basket_name != g.category:
             return Outcome(False, f"a {g.category} was put in the {basket_name} basket", g.category, inside)
         if inside <= self.cfg.baskets.inside_fraction:

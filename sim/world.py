@@ -33,6 +33,12 @@ from sim.textures import save_texture
 # instance id along world x: beyond the room (an 8 m floor) and apart from every other parked garment.
 PARKING_SPACING_M, PARKING_HEIGHT_M = 1000.0, 10_000.0
 BLOWN_UP_SPEED_MPS = 10.0  # a drop from 0.5 m lands at 3 m/s; anything far faster is an exploding cloth
+BLOWN_UP_STRETCH = 2.0  # cloth springs stretch by a few percent: two vertices twice their flat span apart is a blow-up
+
+
+def _widest_span(points: np.ndarray) -> float:
+    """The largest distance between two of the (V, 3) points (V is a few hundred: all pairs are cheap)."""
+    return float(np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(-1).max()))
 
 
 class SceneSetupError(RuntimeError):
@@ -55,6 +61,14 @@ class Garment:
             return self.parked.copy()
         _, verts = client.getMeshData(self.body, -1, flags=pybullet.MESH_DATA_SIMULATION_MESH)
         return np.asarray(verts, dtype=np.float64)
+
+    def blown_up(self, client) -> bool:
+        """Has the simulation torn this cloth apart (PyBullet's soft-body blow-up, docs/pybullet_cloth.md)?
+        Non-finite vertices, or two of them more than ``BLOWN_UP_STRETCH`` times their mesh's widest flat span apart."""
+        v = self.vertices(client)
+        if not np.all(np.isfinite(v)):
+            return True
+        return _widest_span(v) > BLOWN_UP_STRETCH * _widest_span(self.sample.mesh.vertices)
 
     def park(self, client) -> None:
         """Move the cloth out of everyone's reach, so that it touches nothing while it is parked.

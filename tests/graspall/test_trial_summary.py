@@ -24,10 +24,12 @@ def test_the_summary_scores_the_basket_decision_and_names_whose_fault_a_wrong_ba
     rows = [_row("0-40", True, "sock", "sock", "sock"),
             _row("0-40", False, "glove", "sock", "sock", "a sock was put in the glove basket"),
             _row("40-80", False, "top", "top", "tie", "a tie was put in the top basket"),
-            _row("40-80", False, None, None, None, "the segmentation showed no garment, though one was left")]
+            _row("40-80", False, None, None, None, "the segmentation showed no garment, though one was left"),
+            _row("40-80", False, "glove", "glove", "glove", "the glove cloth blew up in the simulation")]
     s = summarise(rows, BINS, 1)
     assert s["category_decision"]["0-40"] == {"looks": 2, "correct": 1}
-    assert s["category_decision"]["all"] == {"looks": 3, "correct": 2}  # no decision without a basket
+    assert s["category_decision"]["all"] == {"looks": 4, "correct": 3}  # no decision without a basket
     assert s["failure_reasons"]["the grasped garment was named wrongly (wrong basket)"] == 1
     assert s["failure_reasons"]["the pinch lifted another garment (wrong basket)"] == 1
+    assert s["failure_reasons"]["a cloth blew up in the simulation"] == 1  # the simulator's fault, named apart
     assert s["per_bin"]["0-40"]["success_ci95"] == wilson_interval(1, 2)

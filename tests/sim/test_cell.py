@@ -188,3 +188,16 @@ def test_a_parking_rule_that_could_miss_the_moving_cloth_is_refused(key, value, 
     setattr(cfg.rest, key, value)
     with pytest.raises(ConfigError, match=message):
         validate_trials(cfg)
+
+
+def test_a_cloth_the_simulation_tore_apart_is_judged_a_blow_up_not_a_partial_landing(tw):
+    _robot(tw, 23, ["glove", "top"], "sofa")
+    glove, top = tw.state.garments
+    assert not glove.blown_up(tw.client) and not top.blown_up(tw.client), "settled cloth is whole"
+    assert tw.judge(glove.body, "glove").reason.startswith("only 0% of the glove")  # on the sofa, not in its tub
+    _move_cloth(tw, top, [0.0, 0.0, 1.0])  # moved whole is still whole
+    assert not top.blown_up(tw.client)
+    v = glove.vertices(tw.client)
+    tw.client.resetMeshData(glove.body, vertices=(v.mean(0) + 4.0 * (v - v.mean(0))).tolist())  # torn to 4x its size
+    outcome = tw.judge(glove.body, "glove")
+    assert not outcome.success and outcome.reason == "the glove cloth blew up in the simulation"
