@@ -59,6 +59,10 @@ class BenchmarkConfig:
     dataset_config: str = "configs/dataset.yaml"  # the training data's config: its seed must differ
     data: str = "data/migg"  # segmentation is scored on this dataset's test split (generated if missing)
     split: str = "test"
+    # A test set that is its own folder (the cell's: data/cell_test, seed 2, 200 scenes): generated if
+    # missing from dataset_config with this seed and scene count, scored whole (split: all).
+    test_seed: int | None = None
+    test_scenes: int | None = None
     speed_runs: int = 100  # timed frames per model
     threads: int = 2  # torch threads for segmentation and timing (trial workers use 1 each)
     figure_luminance: list[float] = field(default_factory=lambda: [8.0, 25.0, 60.0, 105.0])
@@ -80,6 +84,12 @@ def load_benchmark(path: str) -> BenchmarkConfig:
     data_seed = load_sim_config(cfg.dataset_config).dataset.seed
     require(cfg.seed != data_seed, "seed", f"{cfg.seed} is the training dataset's seed ({cfg.dataset_config}); "
             "test scenes must come from another stream")
+    if cfg.test_seed is not None:
+        require(cfg.test_seed != data_seed, "test_seed", f"{cfg.test_seed} is the training dataset's seed "
+                f"({cfg.dataset_config}); the test set must come from another stream")
+        require(cfg.test_scenes is not None and cfg.test_scenes > 0, "test_scenes",
+                "a positive scene count is needed with test_seed")
+        require(cfg.split == "all", "split", f"'{cfg.split}': a test set of its own seed is scored whole ('all')")
     return cfg
 
 
@@ -207,18 +217,29 @@ def segmentation(cfg: BenchmarkConfig, out: Path) -> dict[str, dict]:
 
 
 def ensure_test_split(cfg: BenchmarkConfig) -> None:
-    """Generate the dataset's test split with its own config if it is not there (the train split is not needed)."""
+    """Generate the test split if it is not there: the dataset's test split with its own config (the train
+    split is not needed), or with ``test_seed`` the whole test set of that seed. A test folder of another
+    seed is refused: it could be the training data."""
     from graspall.dataset import MiggDataset
+    from sim.config import load_sim_config
+    from sim.generate import generate
+    sim_cfg = load_sim_config(cfg.dataset_config)
+    if cfg.test_seed is not None:
+        sim_cfg.dataset.seed, sim_cfg.dataset.scenes = cfg.test_seed, cfg.test_scenes
+        info = Path(cfg.data) / "dataset.json"
+        if info.is_file():
+            seed = json.loads(info.read_text()).get("seed")
+            if seed != cfg.test_seed:
+                raise DatasetError(f"{info}: seed {seed}, but the benchmark's test_seed is {cfg.test_seed}; "
+                                   "point data at the test set of that seed")
     try:
-        if MiggDataset(cfg.data, cfg.split).scenes:
+        if MiggDataset(cfg.data, cfg.split).scenes and cfg.test_seed is None:
             return
     except DatasetError:
         pass
-    from sim.config import load_sim_config
-    from sim.generate import generate
-    print(f"segmentation: {cfg.data} has no {cfg.split} split; generating it from {cfg.dataset_config}", flush=True)
-    generate(load_sim_config(cfg.dataset_config), Path(cfg.data), workers=max(1, os.cpu_count() or 1),
-             split=cfg.split)
+    print(f"segmentation: completing {cfg.data} ({cfg.split}) from {cfg.dataset_config}", flush=True)
+    generate(sim_cfg, Path(cfg.data), workers=max(1, os.cpu_count() or 1),
+             split=None if cfg.test_seed is not None else cfg.split, quiet=True)
 
 
 def summarise_all(cfg: BenchmarkConfig, rows: dict[str, list[dict]], seg: dict[str, dict]) -> dict:

@@ -118,3 +118,18 @@ def test_a_missing_checkpoint_is_named(tmp_path, tiny_dataset):
     cfg = _write_configs(tmp_path, tiny_dataset, methods=[{"name": "x", "checkpoint": "nope.pt"}])
     with pytest.raises(ConfigError, match=r"methods\[0\].checkpoint: nope.pt does not exist"):
         illumination.load_benchmark(str(cfg))
+
+
+def test_a_test_set_of_its_own_seed_must_not_be_the_training_seed_nor_another_folder(tmp_path, tiny_dataset):
+    """With test_seed the data folder is a whole test set: the training seed is refused, and so is a folder
+    made from another seed (it could be the training data)."""
+    with pytest.raises(ConfigError, match="test_seed: 3 is the training dataset's seed"):
+        illumination.load_benchmark(str(_write_configs(tmp_path, tiny_dataset, test_seed=3, test_scenes=2,
+                                                       split="all")))
+    with pytest.raises(ConfigError, match="split: 'test': a test set of its own seed is scored whole"):
+        illumination.load_benchmark(str(_write_configs(tmp_path, tiny_dataset, test_seed=7, test_scenes=2)))
+    cfg = illumination.load_benchmark(str(_write_configs(tmp_path, tiny_dataset, test_seed=7, test_scenes=2,
+                                                         split="all")))
+    seed = json.loads((tiny_dataset / "dataset.json").read_text())["seed"]
+    with pytest.raises(illumination.DatasetError, match=f"seed {seed}, but the benchmark's test_seed is 7"):
+        illumination.ensure_test_split(cfg)
