@@ -220,26 +220,27 @@ def ensure_test_split(cfg: BenchmarkConfig) -> None:
     """Generate the test split if it is not there: the dataset's test split with its own config (the train
     split is not needed), or with ``test_seed`` the whole test set of that seed. A test folder of another
     seed is refused: it could be the training data."""
-    from graspall.dataset import MiggDataset
+    from graspall.dataset import MiggDataset, read_header
     from sim.config import load_sim_config
     from sim.generate import generate
-    sim_cfg = load_sim_config(cfg.dataset_config)
-    if cfg.test_seed is not None:
-        sim_cfg.dataset.seed, sim_cfg.dataset.scenes = cfg.test_seed, cfg.test_scenes
-        info = Path(cfg.data) / "dataset.json"
-        if info.is_file():
-            seed = json.loads(info.read_text()).get("seed")
-            if seed != cfg.test_seed:
-                raise DatasetError(f"{info}: seed {seed}, but the benchmark's test_seed is {cfg.test_seed}; "
-                                   "point data at the test set of that seed")
+    root = Path(cfg.data)
+    own_seed = cfg.test_seed is not None
+    if own_seed and (root / "dataset.json").is_file():
+        seed = read_header(root).get("seed")
+        if seed != cfg.test_seed:
+            raise DatasetError(f"{root / 'dataset.json'}: seed {seed}, but the benchmark's test_seed is "
+                               f"{cfg.test_seed}; point data at the test set of that seed")
     try:
-        if MiggDataset(cfg.data, cfg.split).scenes and cfg.test_seed is None:
-            return
+        have = len(MiggDataset(root, cfg.split).scenes)
     except DatasetError:
-        pass
+        have = 0
+    if have and (not own_seed or have >= cfg.test_scenes):
+        return
+    sim_cfg = load_sim_config(cfg.dataset_config)
+    if own_seed:
+        sim_cfg.dataset.seed, sim_cfg.dataset.scenes = cfg.test_seed, cfg.test_scenes
     print(f"segmentation: completing {cfg.data} ({cfg.split}) from {cfg.dataset_config}", flush=True)
-    generate(sim_cfg, Path(cfg.data), workers=max(1, os.cpu_count() or 1),
-             split=None if cfg.test_seed is not None else cfg.split, quiet=True)
+    generate(sim_cfg, root, workers=max(1, os.cpu_count() or 1), split=None if own_seed else cfg.split)
 
 
 def summarise_all(cfg: BenchmarkConfig, rows: dict[str, list[dict]], seg: dict[str, dict]) -> dict:

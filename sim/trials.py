@@ -49,6 +49,7 @@ class TrialWorld:
         self.baskets: list[Basket] = []
         self.placed: set[int] = set()  # cloth bodies that have been put in a basket
         self._steps = 0  # physics steps taken (the resting cloth is checked every few)
+        self._check_every = max(1, int(round(cfg.rest.check_every_s / cfg.world.scene.physics_dt)))
 
     @property
     def client(self):
@@ -106,10 +107,6 @@ class TrialWorld:
     def settle(self, seconds: float, moving: int | None = None) -> None:
         for _ in range(int(round(seconds / self.cfg.world.scene.physics_dt))):
             self.step(moving)
-
-    @property
-    def _check_every(self) -> int:
-        return max(1, int(round(self.cfg.rest.check_every_s / self.cfg.world.scene.physics_dt)))
 
     def _park_clear_of(self, moving: int) -> None:
         """Park resting garments more than twice ``rest.clearance_m`` from the moving cloth's bounding box,

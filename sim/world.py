@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
+from scipy.spatial.distance import pdist
 
 from graspall.imaging import GREY_WEIGHTS
 from sim.camera import OverheadCamera
@@ -34,11 +35,6 @@ from sim.textures import save_texture
 PARKING_SPACING_M, PARKING_HEIGHT_M = 1000.0, 10_000.0
 BLOWN_UP_SPEED_MPS = 10.0  # a drop from 0.5 m lands at 3 m/s; anything far faster is an exploding cloth
 BLOWN_UP_STRETCH = 2.0  # cloth springs stretch by a few percent: two vertices twice their flat span apart is a blow-up
-
-
-def _widest_span(points: np.ndarray) -> float:
-    """The largest distance between two of the (V, 3) points (V is a few hundred: all pairs are cheap)."""
-    return float(np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(-1).max()))
 
 
 class SceneSetupError(RuntimeError):
@@ -68,7 +64,7 @@ class Garment:
         v = self.vertices(client)
         if not np.all(np.isfinite(v)):
             return True
-        return _widest_span(v) > BLOWN_UP_STRETCH * _widest_span(self.sample.mesh.vertices)
+        return pdist(v).max() > BLOWN_UP_STRETCH * pdist(self.sample.mesh.vertices).max()  # V is a few hundred
 
     def park(self, client) -> None:
         """Move the cloth out of everyone's reach, so that it touches nothing while it is parked.
