@@ -1,12 +1,14 @@
 """A dataset split as a folder of plain target images: ``python -m adapters.export``.
 
-    python -m adapters.export --data data/real_like --split train --out data/real_like_target
-    python -m adapters.export --data data/real_like --split test --out data/real_like_eval --labels
+    python -m adapters.export --data data/real_like --split all --out data/real_like_target
+    python -m adapters.export --data data/real_like_val --split all --out data/real_like_val_frames --labels
 
-Writes ``s<scene>_l<level>_rgb.png`` and ``..._depth.png`` (and with ``--labels`` ``..._label.png``)
+Writes ``d<dataset seed>_s<scene>_l<level>_rgb.png`` and ``..._depth.png`` (and with ``--labels`` ``..._label.png``)
 for every image of the split, in the format ``adapters.target`` reads and ``run_real.py --record``
 writes: the generated real-like domain then stands in for real captures. Files are written
-atomically; an interrupted export rerun rewrites only what is missing.
+atomically; an interrupted export rerun rewrites only what is missing. The dataset seed is in the
+name because a scene is (seed, index): folders generated from other seeds (a target and its
+held-out evaluation frames) number their scenes from 0 alike and must not share names.
 """
 from __future__ import annotations
 
@@ -34,7 +36,7 @@ def export(data: str | Path, split: str, out: str | Path, labels: bool, progress
         if labels:
             shared["_label"] = png_bytes(group.semantic)
         for level, rgb in enumerate(group.rgb):
-            stem = f"s{group.meta['index']:06d}_l{level:02d}"
+            stem = f"d{group.meta['seed']}_s{group.meta['index']:06d}_l{level:02d}"
             for suffix, encoded in {"_rgb": None, **shared}.items():
                 path = out / f"{stem}{suffix}.png"
                 if not path.exists():

@@ -1,34 +1,21 @@
-# The "real-like" target domain: what a real RGB-D camera in a real room changes, for measuring
-# sim-to-real adaptation (python -m adapters.train) honestly without real captures.
-#   python -m sim.generate --config configs/dataset_real_like.yaml --out data/real_like --workers 2
-# Its own seed (no scene shared with data/migg); its labels are for evaluation only.
+# The "real-like" target domain in the trial cell: the cell of configs/sim_trials_real_like.yaml
+# (the same rail, arm, tubs and pick area as the training cell) seen by another camera in another
+# room, for measuring sim-to-real adaptation (python -m adapters.train) without real captures.
+# Its `world` section (the camera, light, fabrics and sensor that differ from the training sim)
+# is this config's base. Three folders from three seeds, none used by the training data (0, 1, 2):
+#   python -m sim.generate --config configs/dataset_real_like.yaml --out data/real_like
+#   python -m sim.generate --config configs/dataset_real_like.yaml --out data/real_like_val --seed 8 --scenes 60
+#   python -m sim.generate --config configs/dataset_real_like.yaml --out data/real_like_test --seed 9 --scenes 200
+# data/real_like is the adaptation target (unlabelled: its labels are never read); data/real_like_val
+# makes every choice of band and weights; data/real_like_test gives the reported figures only.
 dataset:
-  scenes: 160
-  test_fraction: 0.25
+  cell: configs/sim_trials_real_like.yaml
+  scenes: 300
+  test_fraction: 0.0     # each folder is one split; validation and test are their own seeds
   seed: 7
 scene:
-  # Fabrics the training sim never draws (melange, gingham, printed dots), in duller colours.
-  fabric_patterns: [heather, gingham, dots, solid]
-  fabric_saturation: [0.1, 0.6]
-  fabric_value: [0.2, 0.85]
+  garments_min: 1
+  garments_max: 3        # as the training cell's dataset (configs/dataset_cell.yaml)
+  fold_probability: 0.75
 lighting:
-  # Light placed low (windows, floor lamps) rather than overhead, warmer lamps at night.
-  elevation_deg: [15.0, 45.0]
-  bright_temperature_k: [4500.0, 6000.0]
-  dark_temperature_k: [2200.0, 3000.0]
-sensor:
-  # Another camera: its white balance, a noisier, smaller sensor, a deeper black level.
-  white_balance_k: 4800.0
-  full_well_e: 2500.0
-  read_noise_e: 6.0
-  black_level: 0.02
-  gamma: 2.4
-optics:
-  vignetting: 0.35
-  blur_sigma_px: 0.7
-  response: filmic
-  white_balance_error: 0.06
-  jpeg_quality: 75
-depth_noise:
-  # RealSense-like structured-light depth: range noise and holes at edges, on dark and oblique cloth.
-  enabled: true
+  levels: 8

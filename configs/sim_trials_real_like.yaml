@@ -1,8 +1,9 @@
-# Closed-loop grasp trials (run_sim.py) in the real-like domain: the protocol of
-# configs/sim_trials.yaml with the camera, light and fabrics of configs/dataset_real_like.yaml,
+# Closed-loop grasp trials (run_sim.py) in the real-like domain: the protocol, cell and camera mount
+# of configs/sim_trials.yaml, seen through another camera's sensor and pipeline, in another room's
+# light, on fabrics the training sim never draws (the world configs/dataset_real_like.yaml renders),
 # to show grasp success before and after adaptation:
 #   python run_sim.py --config configs/sim_trials_real_like.yaml --perception checkpoints/graspall.pt
-#   python run_sim.py --config configs/sim_trials_real_like.yaml --perception runs/adapt/model.pt
+#   python run_sim.py --config configs/sim_trials_real_like.yaml --perception checkpoints/graspall_real_like.pt
 protocol:
   bins: [[0, 40], [40, 80], [80, 120]]
   trials: 15
@@ -19,8 +20,10 @@ world:
     fabric_patterns: [heather, gingham, dots, solid]
     fabric_saturation: [0.1, 0.6]
     fabric_value: [0.2, 0.85]
-  camera:
-    size: 256
+  camera:                # the cell's mount and field of view (configs/sim_trials.yaml): a lab copying the
+    size: 256            # cell copies where its camera hangs; what differs is the sensor and its pipeline
+    fov_deg: 65.0
+    height_m: 1.6
   lighting:
     elevation_deg: [15.0, 45.0]
     bright_temperature_k: [4500.0, 6000.0]

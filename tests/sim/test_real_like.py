@@ -1,6 +1,8 @@
 """The real-like camera and fabrics: off by default (the training sim is untouched), each effect as described."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -84,7 +86,22 @@ def test_the_real_like_trials_use_the_real_like_world_of_the_dataset():
     from sim.config import TrialConfig, validate_trials
     trials = validate_trials(load_config(TrialConfig, ROOT / "configs" / "sim_trials_real_like.yaml"))
     data = load_sim_config(ROOT / "configs" / "dataset_real_like.yaml")
-    for section in ("lighting", "sensor", "optics", "depth_noise"):
+    assert Path(data.dataset.cell).name == "sim_trials_real_like.yaml"  # its scenes are built in that cell
+    for section in ("camera", "lighting", "sensor", "optics", "depth_noise"):
         assert to_dict(getattr(trials.world, section)) == to_dict(getattr(data, section)), section
     for key in ("fabric_patterns", "fabric_saturation", "fabric_value"):
         assert getattr(trials.world.scene, key) == getattr(data.scene, key), key
+
+
+def test_the_real_like_cell_is_the_training_cell_seen_by_another_camera():
+    """Only the domain's sections differ from the trial cell: not the rail, tubs, protocol or camera mount."""
+    from graspall.config import load_config, to_dict
+    from sim.config import TrialConfig, validate_trials
+    cell = to_dict(validate_trials(load_config(TrialConfig, ROOT / "configs" / "sim_trials.yaml")))
+    real_like = to_dict(validate_trials(load_config(TrialConfig, ROOT / "configs" / "sim_trials_real_like.yaml")))
+    domain = {"lighting", "sensor", "optics", "depth_noise"}
+    for key in ("fabric_patterns", "fabric_saturation", "fabric_value"):
+        cell["world"]["scene"].pop(key), real_like["world"]["scene"].pop(key)
+    assert {k: v for k, v in real_like["world"].items() if k not in domain} == \
+        {k: v for k, v in cell["world"].items() if k not in domain}
+    assert {k: v for k, v in real_like.items() if k != "world"} == {k: v for k, v in cell.items() if k != "world"}
