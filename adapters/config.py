@@ -39,6 +39,15 @@ class PseudoConfig:
 
 
 @dataclass
+class DepthConfig:
+    # TSD-En (graspall.depth.enhance_depth: bilateral smoothing, then edge-aware hole filling) on every
+    # depth frame the adapted model sees: source, target, and in use (the adapted checkpoint says so).
+    # A real sensor's depth has holes and range noise that the simulator's never has; measured on the
+    # real-like domain, they are most of what the shift costs (docs/adaptation.md).
+    enhance: bool = True
+
+
+@dataclass
 class StageConfig:
     steps: int = 300  # 0 skips the stage
     lr: float = 3e-4  # peak; poly decay (power 0.9) over the stage, as the reference
@@ -81,6 +90,7 @@ class AdaptTrainConfig:
 
 @dataclass
 class AdaptConfig:
+    depth: DepthConfig = field(default_factory=DepthConfig)
     fda: FdaConfig = field(default_factory=FdaConfig)
     entropy: EntropyConfig = field(default_factory=EntropyConfig)
     pseudo: PseudoConfig = field(default_factory=PseudoConfig)

@@ -13,12 +13,14 @@ depth and an empty folder are errors naming the file.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from graspall.depth import enhance_depth
 from graspall.imaging import luminance, mm_to_depth
 from graspall.model.inputs import InputError, prepare
 
@@ -132,11 +134,27 @@ class TargetArrays:
         return len(self.names)
 
 
+def with_enhanced_depth(frames: list[TargetFrame]) -> list[TargetFrame]:
+    """The frames with TSD-En applied to their depth (``graspall.depth.enhance_depth``), once per distinct
+    depth image: a scene's illuminations share one depth frame, and enhancing a frame with holes costs
+    about 0.1 s."""
+    done: dict[bytes, np.ndarray] = {}
+    out = []
+    for f in frames:
+        key = hashlib.sha1(f.depth.tobytes()).digest()
+        if key not in done:
+            done[key] = enhance_depth(f.depth)
+        out.append(replace(f, depth=done[key]))
+    return out
+
+
 def to_arrays(frames: list[TargetFrame], size: int, depth_scale_m: float, depth_enhance: bool) -> TargetArrays:
+    if depth_enhance:
+        frames = with_enhanced_depth(frames)
     prepared = []
     for f in frames:
         try:
-            prepared.append(prepare(f.rgb, f.depth, size, depth_scale_m, depth_enhance))
+            prepared.append(prepare(f.rgb, f.depth, size, depth_scale_m))
         except InputError as exc:
             raise TargetFolderError(f"{f.name}: {exc}") from None
     return TargetArrays(np.stack([p[0] for p in prepared]), np.stack([p[1] for p in prepared]),

@@ -1,10 +1,13 @@
 """Adapt a sim-trained model to target-domain images in three stages: ``python -m adapters.train``.
 
-    python -m adapters.train --config configs/adapt.yaml --source data/migg --target data/real_like_target \
-        --target-labels data/real_like_eval --init checkpoints/graspall.pt --out runs/adapt
+    python -m adapters.train --config configs/adapt.yaml --source data/cell --target data/real_like_target \
+        --target-labels data/real_like_val_frames --init checkpoints/graspall.pt --out runs/adapt
 
 Stages (Supplementary Sec. 4; weights and steps from the config):
 
+0. ``depth`` (no training): with ``depth.enhance`` the adapted model reads every depth frame through
+   TSD-En (``graspall.depth``: the paper's depth enhancement, Suppl. Sec. 5), source and target alike,
+   and its checkpoints say so, so every later user of them does the same.
 1. ``synthetic``: the model's own training losses on source groups restyled by FDA with
    target frames (source labels only).
 2. ``mixed``: the same, plus entropy minimisation on unlabelled target frames.
@@ -37,7 +40,7 @@ from adapters.config import STAGES, AdaptConfig, StageConfig
 from adapters.entropy import entropy_loss
 from adapters.fda import fda
 from adapters.pseudo import IGNORE, apply_thresholds, average, class_thresholds
-from adapters.target import TargetArrays, TargetFolderError, TargetFrame, read_folder, to_arrays
+from adapters.target import TargetArrays, TargetFolderError, TargetFrame, read_folder, to_arrays, with_enhanced_depth
 from graspall.config import ConfigError, load_config, to_dict
 from graspall.data import GroupArrays, load_groups
 from graspall.dataset import DatasetError, atomic_write_bytes, atomic_write_json
@@ -50,7 +53,13 @@ from graspall.segmenter import predict_logits
 from graspall.train import CsvLog, prepare_run
 
 LOSSES = ("source", "entropy", "pseudo", "total")  # log.csv columns, the same in every stage
-REPORT_ROWS = {"source_only": "source only", "synthetic": "+ FDA", "mixed": "+ entropy", "real": "+ pseudo-labels"}
+REPORT_ROWS = {"source_only": "source only", "depth": "+ TSD-En depth", "synthetic": "+ FDA", "mixed": "+ entropy",
+               "real": "+ pseudo-labels"}
+
+
+def adapted_depth_enhance(init: ExperimentConfig, cfg: AdaptConfig) -> bool:
+    """Whether the adapted model reads depth through TSD-En: if its init did, or the adaptation asks."""
+    return init.train.depth_enhance or cfg.depth.enhance
 
 
 def poly_lr(step: int, stage: StageConfig) -> float:
@@ -133,8 +142,14 @@ def _save_npz(path: Path, **arrays) -> None:
 
 
 # --- evaluation on the labelled target folder ----------------------------------------------------
-def evaluate_target(model: torch.nn.Module, cfg: ExperimentConfig, frames: list[TargetFrame]) -> dict:
-    """mIoU (percent) overall and per luminance bin of the model on labelled target frames."""
+def evaluate_target(model: torch.nn.Module, cfg: ExperimentConfig, frames: list[TargetFrame],
+                    depth_enhance: bool | None = None) -> dict:
+    """mIoU (percent) overall and per luminance bin of the model on labelled target frames.
+
+    ``depth_enhance``: TSD-En on the frames' depth (None: as the model's config says); frames whose
+    depth is already enhanced (``adapters.target.with_enhanced_depth``) pass False."""
+    if depth_enhance is None:
+        depth_enhance = cfg.train.depth_enhance
     was_training = model.training
     model.eval()
     k = cfg.model.num_classes
@@ -147,7 +162,7 @@ def evaluate_target(model: torch.nn.Module, cfg: ExperimentConfig, frames: list[
         groups = [chunk] if len(sizes) == 1 else [[f] for f in chunk]  # predict_logits wants one frame size
         for g in groups:
             logits = predict_logits(model, [f.rgb for f in g], [f.depth for f in g], cfg.model.input_size,
-                                    cfg.model.depth_scale_m, cfg.train.depth_enhance)
+                                    cfg.model.depth_scale_m, depth_enhance)
             for f, pred in zip(g, logits.argmax(1).numpy().astype(np.uint8)):
                 valid = f.label != IGNORE
                 c = confusion(pred[valid], f.label[valid], k)
@@ -184,6 +199,12 @@ class Adaptation:
         torch.set_num_threads(cfg.train.threads)
         torch.manual_seed(cfg.train.seed)
         self.model, self.exp, payload = load_model(init)
+        # The init's own depth path scores the "source only" row; the adapted model reads depth
+        # through TSD-En if the config asks, and its checkpoints say so to every later user.
+        self.init_enhances = self.exp.train.depth_enhance
+        self.exp.train.depth_enhance = adapted_depth_enhance(self.exp, cfg)
+        self.evaluation_enhanced = (with_enhanced_depth(evaluation) if evaluation is not None
+                                    and self.exp.train.depth_enhance else evaluation)
         if payload["categories"] != source.categories:
             raise CheckpointError(f"{init} predicts {payload['categories']}, the source data has {source.categories}")
         self.categories = payload["categories"]
@@ -215,10 +236,16 @@ class Adaptation:
                          "optimizer": optimizer.state_dict() if optimizer is not None else None,
                          "sampler": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state()})
 
-    def _record(self, key: str) -> None:
+    def _record(self, key: str, depth_enhance: bool | None = None) -> None:
+        """Score the model on the labelled target frames, as the adapted model reads them unless
+        ``depth_enhance`` says otherwise (the "source only" row: as the init reads them)."""
         if self.evaluation is None or key in self.report:
             return
-        self.report[key] = evaluate_target(self.model, self.exp, self.evaluation)
+        if depth_enhance is None or depth_enhance == self.exp.train.depth_enhance:
+            scored = evaluate_target(self.model, self.exp, self.evaluation_enhanced, depth_enhance=False)
+        else:
+            scored = evaluate_target(self.model, self.exp, self.evaluation, depth_enhance=depth_enhance)
+        self.report[key] = scored
         atomic_write_json(self.report_path, self.report)
         atomic_write_bytes(self.out / "report.md", report_markdown(self.report).encode())
 
@@ -241,7 +268,9 @@ class Adaptation:
     # training
     def run(self, stop_after: int | None = None) -> Path | None:
         """Run (or resume) the stages; returns ``model.pt``, or None when ``stop_after`` steps ended the call."""
-        self._record("source_only")
+        self._record("source_only", depth_enhance=self.init_enhances)
+        if self.exp.train.depth_enhance != self.init_enhances:
+            self._record("depth")  # the sim-trained weights, reading TSD-En depth
         trained = [n for n in STAGES if self.cfg.stage(n).steps]
         if not trained:
             raise ConfigError("stages: every stage has 0 steps; nothing to adapt")
@@ -356,9 +385,10 @@ def main(argv: list[str] | None = None) -> int:
             if shared:
                 raise TargetFolderError(f"{args.target_labels} shares frames with --target ({shared[:3]}): "
                                         "evaluation frames must be held out from adaptation")
-        target = to_arrays(target_frames, exp.model.input_size, exp.model.depth_scale_m, exp.train.depth_enhance)
+        enhance = adapted_depth_enhance(exp, cfg)
+        target = to_arrays(target_frames, exp.model.input_size, exp.model.depth_scale_m, enhance)
         source = load_groups(args.source, "train", exp.model.input_size, exp.model.depth_scale_m,
-                             (exp.model.canny_low, exp.model.canny_high), exp.train.depth_enhance, not args.quiet)
+                             (exp.model.canny_low, exp.model.canny_high), enhance, not args.quiet)
         record = {"adapt": to_dict(cfg), "init": str(args.init), "source": str(args.source),
                   "target": str(args.target), "target_labels": args.target_labels}
         run = Adaptation(cfg, args.init, source, target, evaluation, Path(args.out), record, not args.quiet)

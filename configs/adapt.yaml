@@ -1,7 +1,9 @@
 # Three-stage sim-to-real adaptation (python -m adapters.train), the reference recipe:
-#   python -m adapters.train --config configs/adapt.yaml --source data/migg --target data/real_like_target \
-#       --target-labels data/real_like_eval --init checkpoints/graspall.pt --out runs/adapt
+#   python -m adapters.train --config configs/adapt.yaml --source data/cell --target data/real_like_target \
+#       --target-labels data/real_like_val_frames --init checkpoints/graspall.pt --out runs/adapt
 # Every key is optional; the values are the code defaults (adapters/config.py) written out.
+depth:
+  enhance: true          # TSD-En on every depth frame (source, target, and the adapted model in use)
 fda:
   L: 0.01                # b = floor(min(h, w) * L); 0.05 and 0.09 are the other bands
   match_luminance: true  # restyle each source frame with a target frame of about its luminance

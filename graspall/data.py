@@ -20,6 +20,7 @@ import torch
 from tqdm import tqdm
 
 from graspall.dataset import MiggDataset
+from graspall.depth import enhance_depth
 from graspall.imaging import grey
 from graspall.model.inputs import prepare, to_tensors
 
@@ -128,7 +129,8 @@ def load_groups(root: str | Path, split: str, size: int, depth_scale_m: float, c
     full: tuple[list, list, list] = ([], [], [])
     for group in tqdm(ds.groups(), total=len(ds.scenes), desc=f"loading {split}", disable=not progress):
         order = np.argsort(group.luminance)[::-1]  # brightest first, whatever the files' order
-        frames = [prepare(group.rgb[i], group.depth, size, depth_scale_m, depth_enhance) for i in order]
+        depth = enhance_depth(group.depth) if depth_enhance else group.depth  # once: the levels share one depth
+        frames = [prepare(group.rgb[i], depth, size, depth_scale_m) for i in order]
         rgbs.append(np.stack([f[0] for f in frames]))
         depths.append(frames[0][1])
         sems.append(cv2.resize(group.semantic, (size, size), interpolation=cv2.INTER_NEAREST))

@@ -25,6 +25,7 @@ import torch
 
 from graspall.config import ConfigError
 from graspall.dataset import DatasetError, MiggDataset, atomic_write_json
+from graspall.depth import enhance_depth
 from graspall.export import OnnxModel, load_predictor
 from graspall.model import CheckpointError, count_parameters
 from graspall.segmenter import predict_logits
@@ -119,11 +120,15 @@ def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int =
 
 # --- evaluation ------------------------------------------------------------------------------------
 def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corruptions: bool = True,
-             fps_runs: int = 50, batch: int = 16, bins=LUMINANCE_BINS) -> tuple[dict, dict]:
-    """Scores for the report, and the raw material of the figures (one group's predictions).
+             fps_runs: int = 50, batch: int = 16, bins=LUMINANCE_BINS,
+             depth_enhance: bool | None = None) -> tuple[dict, dict]:
+    """Scores for the report, and the raw material of the figures (one group's predictions) and of
+    paired comparisons (``scene_confusions``: per bin name and "all", each scene's (K, K) confusion).
 
-    ``bins``: (low, high) luminance ranges for ``miou_by_luminance`` (default: the paper's Table 1 bins)."""
+    ``bins``: (low, high) luminance ranges for ``miou_by_luminance`` (default: the paper's Table 1 bins).
+    ``depth_enhance``: TSD-En on the depth frames, overriding the checkpoint's own setting (None: as it says)."""
     model, cfg, payload = load_predictor(checkpoint)
+    enhance = cfg.train.depth_enhance if depth_enhance is None else depth_enhance
     ds = MiggDataset(data, split)
     if not ds.scenes:
         raise DatasetError(f"{data}: split '{split}' has no scenes")
@@ -139,13 +144,13 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     n_images = 0
 
     def run(rgbs, depths):
-        logits = predict_logits(model, rgbs, depths, cfg.model.input_size, cfg.model.depth_scale_m,
-                                cfg.train.depth_enhance)
+        logits = predict_logits(model, rgbs, depths, cfg.model.input_size, cfg.model.depth_scale_m)
         return logits.argmax(1).numpy().astype(np.uint8)
 
     scene_total, scene_bins = [], []  # per scene: its confusion, overall and in each bin (for the intervals)
     for gi, group in enumerate(ds.groups()):
-        preds = run(group.rgb, [group.depth] * len(group.rgb))
+        depth = enhance_depth(group.depth) if enhance else group.depth  # once: the group's levels share it
+        preds = run(group.rgb, [depth] * len(group.rgb))
         scene_total.append(np.zeros((k, k), np.int64))
         scene_bins.append({name: np.zeros((k, k), np.int64) for name in names_of_bins})
         for lum, pred in zip(group.luminance, preds):
@@ -168,7 +173,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
                 for name in corrupted:
                     kind, severity = name.split("/")
                     images = [corrupt(group.rgb[i], kind, severity, rng) for i in picks]
-                    for pred in run(images, [group.depth] * len(images)):
+                    for pred in run(images, [depth] * len(images)):
                         corrupted[name] += confusion(pred, group.semantic, k)
     # The pooled confusions are the scenes' summed (the scenes are also the intervals' unit).
     total = np.sum(scene_total, axis=0)
@@ -177,6 +182,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     ious = iou_per_class(total)
     result = {
         "checkpoint": str(checkpoint), "architecture": cfg.model.architecture, "step": payload["step"],
+        "depth_enhance": enhance,
         "data": str(data), "split": split, "images": n_images, "scenes": len(ds.scenes),
         "miou": round(100 * miou(total), 2),
         "miou_by_luminance": {name: (round(100 * miou(c), 2) if c.sum() else None) for name, c in per_bin.items()},
@@ -193,7 +199,8 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     if corruptions:
         result["corruption"] = {"clean": round(100 * miou(clean_on_corrupted), 2),
                                 **{n: round(100 * miou(c), 2) for n, c in corrupted.items()}}
-    return result, {"figure": figure, "model": model, "names": names}
+    scenes = {"all": np.stack(scene_total), **{name: np.stack([sb[name] for sb in scene_bins]) for name in per_bin}}
+    return result, {"figure": figure, "model": model, "names": names, "scene_confusions": scenes}
 
 
 def _size_of(model, size: int) -> dict:

@@ -12,7 +12,7 @@ import yaml
 
 from adapters.config import AdaptConfig, AdaptTrainConfig
 from adapters.export import export
-from adapters.target import TargetFolderError, read_folder, to_arrays
+from adapters.target import TargetFolderError, TargetFrame, read_folder, to_arrays, with_enhanced_depth
 from adapters.train import Adaptation, main as adapt_main
 from graspall.data import load_groups
 from graspall.model import load_model, read_checkpoint
@@ -116,7 +116,7 @@ def test_a_tiny_three_stage_run_completes_and_reports_every_stage(tiny_dataset, 
                        "--target-labels", str(evaluation), "--init", str(source_model), "--out", str(out), "--quiet"])
     assert code == 0
     report = json.loads((out / "report.json").read_text())
-    assert list(report) == ["source_only", "synthetic", "mixed", "real"]
+    assert list(report) == ["source_only", "depth", "synthetic", "mixed", "real"]  # depth: TSD-En, on by default
     assert all(0 <= r["miou"] <= 100 and "0-30" in r["miou_by_luminance"] for r in report.values())
     rows = list(csv.DictReader((out / "log.csv").open()))
     assert [r["stage"] for r in rows] == ["synthetic"] * 3 + ["mixed"] * 3 + ["real"] * 3
@@ -124,8 +124,9 @@ def test_a_tiny_three_stage_run_completes_and_reports_every_stage(tiny_dataset, 
     assert all(r["pseudo"] for r in rows[6:]) and all(r["pseudo"] == "" for r in rows[:6])
     labels = np.load(out / "pseudo_labels.npz")
     assert set(np.unique(labels["labels"])) <= set(range(10)) | {255}
-    model, _, payload = load_model(out / "model.pt")
+    model, adapted_exp, payload = load_model(out / "model.pt")
     assert payload["adapted"]["stage"] == "real" and payload["step"] == 9
+    assert adapted_exp.train.depth_enhance  # whoever loads the adapted model reads depth through TSD-En
     # Evaluation frames that are also adaptation frames are refused: labels must stay held out.
     code = adapt_main(["--config", str(config), "--source", str(tiny_dataset), "--target", str(evaluation),
                        "--target-labels", str(evaluation), "--init", str(source_model), "--out", str(tmp_path / "x"),
@@ -148,3 +149,19 @@ def test_an_interrupted_adaptation_resumes_to_the_same_weights(source_arrays, so
     resumed = read_checkpoint(run(tmp_path / "b"))
     for key, value in straight["model"].items():
         assert torch.allclose(value.float(), resumed["model"][key].float(), atol=1e-6), key
+
+
+def test_depth_holes_are_filled_once_per_distinct_depth_frame(monkeypatch):
+    import adapters.target as target_module
+    depth = np.full((32, 32), 1.2, np.float32)
+    holed = depth.copy()
+    holed[10:14, 10:14] = 0.0  # a hole inside a flat surface
+    rgb = np.zeros((32, 32, 3), np.uint8)
+    frames = [TargetFrame(f"f{i}", rgb, holed if i < 3 else depth, None, 0.0) for i in range(5)]
+    calls = []
+    real = target_module.enhance_depth
+    monkeypatch.setattr(target_module, "enhance_depth", lambda d: calls.append(1) or real(d))
+    out = with_enhanced_depth(frames)
+    assert len(calls) == 2  # one holed and one whole depth frame, however many illuminations share them
+    assert (out[0].depth > 0).all() and np.allclose(out[0].depth[10:14, 10:14], 1.2, atol=1e-3)
+    assert (frames[0].depth == 0).any()  # the caller's frames are left as they were
