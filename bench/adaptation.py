@@ -23,7 +23,7 @@ import numpy as np
 from bench.report import report
 from graspall.config import ConfigError
 from graspall.dataset import DatasetError
-from graspall.evaluate import evaluate, interval_text, miou
+from graspall.evaluate import evaluate, interval_text, miou, scenes_with_pixels
 from graspall.model import CheckpointError
 
 RESAMPLES = 1000
@@ -35,17 +35,12 @@ def _scene_confusions(checkpoint: str | Path, data: str | Path,
     return result, raw["scene_confusions"]
 
 
-def _with_pixels(per_scene: np.ndarray) -> np.ndarray:
-    """Indices of the scenes with any scored pixel (a scene may have no frame in a bin)."""
-    return np.flatnonzero(per_scene.reshape(len(per_scene), -1).sum(axis=1) > 0)
-
-
 def compare(sim: np.ndarray, before: np.ndarray, after: np.ndarray, seed: int = 0) -> dict:
     """Drop, gain and the share won back (percent), with 95% intervals from resampling scenes.
 
     ``sim``: (S, K, K) per-scene confusions of the sim-trained model on the sim test set; ``before``
     and ``after``: (T, K, K) of the sim-trained and the adapted model on the same real-like scenes."""
-    sim, (before, after) = sim[_with_pixels(sim)], (x[_with_pixels(before)] for x in (before, after))
+    sim, (before, after) = sim[scenes_with_pixels(sim)], (x[scenes_with_pixels(before)] for x in (before, after))
     score = lambda c: 100 * miou(c.sum(axis=0))  # noqa: E731 (pooled confusion, as evaluate scores)
     s, b, a = score(sim), score(before), score(after)
     rng = np.random.default_rng(seed)

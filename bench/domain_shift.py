@@ -39,9 +39,8 @@ def variant(base: SimConfig, real_like: SimConfig, parts: list[str], scenes: int
                 for key in SCENE_KEYS:
                     setattr(cfg.scene, key, copy.deepcopy(getattr(real_like.scene, key)))
             else:
-                levels = cfg.lighting.levels
                 setattr(cfg, section, copy.deepcopy(getattr(real_like, section)))
-                cfg.lighting.levels = levels  # the number of light settings is the dataset's, not the domain's
+    cfg.lighting.levels = base.lighting.levels  # the number of light settings is the dataset's, not the domain's
     cfg.dataset.scenes, cfg.dataset.seed, cfg.dataset.test_fraction = scenes, seed, 0.0
     return validate(cfg)
 

@@ -41,8 +41,8 @@ class Frames:
         y0, x0, side = box
         win = (slice(y0, y0 + side), slice(x0, x0 + side))
         depth = self.depth[s][win]
-        frames = [prepare(self.rgb[s, lvl][win], depth, self.size, self.depth_scale_m, self.depth_enhance)
-                  for lvl in levels]
+        depth = enhance_depth(depth) if self.depth_enhance else depth  # once: the levels share one depth
+        frames = [prepare(self.rgb[s, lvl][win], depth, self.size, self.depth_scale_m) for lvl in levels]
         sem = cv2.resize(self.semantic[s][win], (self.size, self.size), interpolation=cv2.INTER_NEAREST)
         return frames, frames[0][1], sem
 

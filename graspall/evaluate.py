@@ -56,12 +56,17 @@ def miou(conf: np.ndarray) -> float:
     return float(np.nanmean(ious)) if np.isfinite(ious).any() else float("nan")
 
 
+def scenes_with_pixels(per_scene: np.ndarray) -> np.ndarray:
+    """Indices of the scenes of (S, K, K) confusions with any scored pixel (a scene may have no frame in a bin)."""
+    return np.flatnonzero(per_scene.reshape(len(per_scene), -1).sum(axis=1) > 0)
+
+
 def scene_interval(per_scene: np.ndarray, resamples: int = 1000, seed: int = 0) -> list[float] | None:
     """95% interval of the mIoU (%) from resampling scenes with replacement; ``per_scene`` is (S, K, K).
 
     Scenes, not images, are the unit: a scene's illuminations share its garments, so resampling
     images would count one scene's luck eight times. None when no scene has pixels."""
-    per_scene = per_scene[per_scene.reshape(len(per_scene), -1).sum(axis=1) > 0]
+    per_scene = per_scene[scenes_with_pixels(per_scene)]
     if len(per_scene) == 0:
         return None
     rng = np.random.default_rng(seed)
@@ -176,8 +181,9 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
                     for pred in run(images, [depth] * len(images)):
                         corrupted[name] += confusion(pred, group.semantic, k)
     # The pooled confusions are the scenes' summed (the scenes are also the intervals' unit).
-    total = np.sum(scene_total, axis=0)
-    per_bin = {name: np.sum([sb[name] for sb in scene_bins], axis=0) for name in names_of_bins}
+    scenes = {"all": np.stack(scene_total), **{name: np.stack([sb[name] for sb in scene_bins]) for name in names_of_bins}}
+    total = scenes["all"].sum(axis=0)
+    per_bin = {name: scenes[name].sum(axis=0) for name in names_of_bins}
     names = ["background"] + ds.categories
     ious = iou_per_class(total)
     result = {
@@ -186,8 +192,8 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
         "data": str(data), "split": split, "images": n_images, "scenes": len(ds.scenes),
         "miou": round(100 * miou(total), 2),
         "miou_by_luminance": {name: (round(100 * miou(c), 2) if c.sum() else None) for name, c in per_bin.items()},
-        "miou_ci95": scene_interval(np.stack(scene_total)),
-        "miou_by_luminance_ci95": {name: scene_interval(np.stack([sb[name] for sb in scene_bins])) for name in per_bin},
+        "miou_ci95": scene_interval(scenes["all"]),
+        "miou_by_luminance_ci95": {name: scene_interval(scenes[name]) for name in per_bin},
         "images_by_luminance": images_in_bin,
         "iou_by_category": {n: (None if np.isnan(v) else round(100 * float(v), 2)) for n, v in zip(names, ious)},
         "iou_by_luminance_and_category": {
@@ -199,7 +205,6 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     if corruptions:
         result["corruption"] = {"clean": round(100 * miou(clean_on_corrupted), 2),
                                 **{n: round(100 * miou(c), 2) for n, c in corrupted.items()}}
-    scenes = {"all": np.stack(scene_total), **{name: np.stack([sb[name] for sb in scene_bins]) for name in per_bin}}
     return result, {"figure": figure, "model": model, "names": names, "scene_confusions": scenes}
 
 
