@@ -6,22 +6,24 @@ clearance and all; the whole frame, as the dataset has no served region), and sc
 against the true category under that pixel: the paper's largest class, ``instance_class`` at several
 radii (0: the whole connected garment region), and the closer look at several window sides. Frames
 whose pixel lies on background in truth are left out (no rule can be right there). Run on the
-validation set, it is where ``protocol.decision_radius_m`` and ``protocol.closer_look_m`` are
-chosen; saves bench/results/category_decision.json.
+validation set, it is where ``protocol.decision_radius_m``, ``protocol.closer_look_m`` and
+``protocol.segmentation_turns`` (``--turns``) are chosen; saves bench/results/category_decision.json.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Callable
 
 import numpy as np
 
 from bench.report import report
 from graspall import DEFAULT_CHECKPOINT
+from graspall.config import ConfigError
 from graspall.dataset import MiggDataset
 from graspall.grasp import Window, plan_grasp
 from graspall.hal import Observation
-from graspall.protocol import TrialProtocol, bin_label, bin_of
+from graspall.protocol import TrialProtocol, bin_label, bin_of, validate_protocol
 from graspall.segmenter import ModelSegmenter
 
 RADII_M = (0.0, 0.03, 0.06, 0.1, 0.15)
@@ -49,10 +51,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT)
     ap.add_argument("--data", default="data/cell_val", help="dataset folder (default: the cell's validation set)")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--turns", type=int, help="test-time turns of the segmentation (default: the protocol's, "
+                                               f"{TrialProtocol().segmentation_turns})")
     ap.add_argument("--out", default="bench/results/category_decision.json")
     args = ap.parse_args(argv)
     segmenter = ModelSegmenter(args.checkpoint, threads=args.threads)
     protocol = TrialProtocol()
+    if args.turns is not None:
+        protocol.segmentation_turns = args.turns
+    try:
+        validate_protocol(protocol)
+    except ConfigError as exc:
+        print(f"error: --turns: {exc}", file=sys.stderr)
+        return 2
     labels = [bin_label(protocol.bins, i) for i in range(len(protocol.bins))]
     counts: dict[str, dict[str, list[int]]] = {b: {} for b in labels + ["all"]}
     for group in MiggDataset(args.data, "all").groups():
@@ -61,8 +72,9 @@ def main(argv: list[str] | None = None) -> int:
             b = bin_of(lum, protocol.bins)
             # The segmenter reads only the frames; the camera pose does not enter the decision.
             obs = Observation(rgb, group.depth.astype(np.float32), K, np.eye(4), 0.0)
-            pred = segmenter.segment(obs)
-            found = (decisions(pred, group.depth, K, protocol, lambda w, obs=obs: segmenter.segment(obs, w))
+            turns = protocol.segmentation_turns
+            pred = segmenter.segment(obs, turns=turns)
+            found = (decisions(pred, group.depth, K, protocol, lambda w, obs=obs: segmenter.segment(obs, w, turns))
                      if b is not None else None)
             if found is None:
                 continue
@@ -77,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     table = {b: {name: {"correct": r, "looks": n, "accuracy": round(r / n, 4) if n else None}
                  for name, (r, n) in rules.items()} for b, rules in counts.items()}
     report({"benchmark": "category_decision", "checkpoint": args.checkpoint, "data": args.data,
-            "clearance_m": protocol.clearance_m, "k": protocol.k, "per_bin": table}, args.out)
+            "clearance_m": protocol.clearance_m, "k": protocol.k, "segmentation_turns": protocol.segmentation_turns,
+            "per_bin": table}, args.out)
     return 0
 
 

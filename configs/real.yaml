@@ -64,5 +64,6 @@ protocol:                        # a real cell's trial protocol (graspall/protoc
   clearance_m: 0.04
   decision_radius_m: 0.06
   closer_look_m: 0.0
+  segmentation_turns: 8
 cell:
   attempts: 10                   # attempts on a real cell per run (run_real.py --attempts)

@@ -13,6 +13,7 @@ protocol:                # graspall/protocol.py: the same object run_real.py and
   clearance_m: 0.04      # depth-optimal candidates this far from other garments (0 = the paper's search)
   decision_radius_m: 0.06 # the basket: majority class of the grasped garment within this radius of the point
   closer_look_m: 0.0     # > 0: vote on a second segmentation of a window this wide around the point (off: measured worse)
+  segmentation_turns: 8  # a learned segmenter averages over this many right-angle turns and mirrors of the frame
 seed: 10000
 settle_after_place_s: 0.6
 rest:                    # while a garment moves, resting ones clear of it leave the simulation (docs/pybullet_cloth.md)

@@ -82,13 +82,15 @@ class GroupArrays:
         return len(self.scenes)
 
     def batch(self, rng: np.random.Generator, size: int, flip: bool, transpose: bool = False,
-              crop_min: float = 1.0) -> dict[str, torch.Tensor]:
+              crop_min: float = 1.0, patch: int = 0) -> dict[str, torch.Tensor]:
         """A random batch of (scene, level) pairs with the targets GraspALL needs.
 
         ``flip`` mirrors each pair left-right and up-down at random, ``transpose`` swaps its axes at
         random (with both, every right-angle turn), ``crop_min`` < 1 cuts each from a random square
-        of the frame (needs ``frames``). The random draws of a setting that is off are not made, so
-        older configs sample exactly as they did.
+        of the frame (needs ``frames``), ``patch`` > 0 cuts a random ``patch`` x ``patch`` window of
+        each at the arrays' own scale (the network sees garments as large as at inference, for a
+        quarter of the cost when ``patch`` is half the size). The random draws of a setting that is
+        off are not made, so older configs sample exactly as they did.
         """
         s = rng.integers(len(self), size=size)
         lvl = rng.integers(self.rgb.shape[1], size=size)
@@ -97,6 +99,8 @@ class GroupArrays:
         else:
             rgb, rgb_max = self.rgb[s, lvl], self.rgb[s, 0]
             depth, sem, canny = self.depth[s], self.semantic[s], self.canny[s]
+            if patch:
+                rgb, rgb_max, depth, sem, canny = self._patches(rng, patch, rgb, rgb_max, depth, sem, canny)
         for kind in (["flip W", "flip H"] if flip else []) + (["transpose"] if transpose else []):
             for i in np.flatnonzero(rng.random(size) < 0.5):
                 _turn(kind, i, (rgb, rgb_max, sem, canny), depth)
@@ -105,6 +109,19 @@ class GroupArrays:
         return {"rgb": rgb_t, "depth": depth_t, "rgb_max": rgb_max_t,
                 "canny_max": torch.from_numpy(canny[:, None].astype(np.float32)),
                 "semantic": torch.from_numpy(sem.astype(np.int64))}
+
+    def _patches(self, rng: np.random.Generator, patch: int, rgb: np.ndarray, rgb_max: np.ndarray,
+                 depth: np.ndarray, sem: np.ndarray, canny: np.ndarray) -> tuple[np.ndarray, ...]:
+        """One random ``patch`` window per sample, cut from every array of the sample alike."""
+        side = sem.shape[1]
+        if patch > side:
+            raise ValueError(f"train.patch: {patch} is larger than the arrays ({side} x {side})")
+        y0, x0 = rng.integers(side - patch + 1, size=(2, len(sem)))
+        cut = [(slice(y, y + patch), slice(x, x + patch)) for y, x in zip(y0, x0)]
+
+        def pick(arr: np.ndarray, lead: tuple = ()) -> np.ndarray:
+            return np.stack([arr[i][lead + c] for i, c in enumerate(cut)])
+        return pick(rgb), pick(rgb_max), pick(depth, (slice(None),)), pick(sem), pick(canny)
 
     def _cropped(self, rng: np.random.Generator, scenes: np.ndarray, levels: np.ndarray, crop_min: float):
         if self.frames is None:

@@ -126,12 +126,13 @@ def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int =
 # --- evaluation ------------------------------------------------------------------------------------
 def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corruptions: bool = True,
              fps_runs: int = 50, batch: int = 16, bins=LUMINANCE_BINS,
-             depth_enhance: bool | None = None) -> tuple[dict, dict]:
+             depth_enhance: bool | None = None, turns: int = 1) -> tuple[dict, dict]:
     """Scores for the report, and the raw material of the figures (one group's predictions) and of
     paired comparisons (``scene_confusions``: per bin name and "all", each scene's (K, K) confusion).
 
     ``bins``: (low, high) luminance ranges for ``miou_by_luminance`` (default: the paper's Table 1 bins).
-    ``depth_enhance``: TSD-En on the depth frames, overriding the checkpoint's own setting (None: as it says)."""
+    ``depth_enhance``: TSD-En on the depth frames, overriding the checkpoint's own setting (None: as it says).
+    ``turns``: test-time turns of each frame averaged (``graspall.segmenter.predict_logits``; 1: the model alone)."""
     model, cfg, payload = load_predictor(checkpoint)
     enhance = cfg.train.depth_enhance if depth_enhance is None else depth_enhance
     ds = MiggDataset(data, split)
@@ -149,7 +150,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     n_images = 0
 
     def run(rgbs, depths):
-        logits = predict_logits(model, rgbs, depths, cfg.model.input_size, cfg.model.depth_scale_m)
+        logits = predict_logits(model, rgbs, depths, cfg.model.input_size, cfg.model.depth_scale_m, turns=turns)
         return logits.argmax(1).numpy().astype(np.uint8)
 
     scene_total, scene_bins = [], []  # per scene: its confusion, overall and in each bin (for the intervals)
@@ -188,7 +189,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     ious = iou_per_class(total)
     result = {
         "checkpoint": str(checkpoint), "architecture": cfg.model.architecture, "step": payload["step"],
-        "depth_enhance": enhance,
+        "depth_enhance": enhance, "turns": turns,
         "data": str(data), "split": split, "images": n_images, "scenes": len(ds.scenes),
         "miou": round(100 * miou(total), 2),
         "miou_by_luminance": {name: (round(100 * miou(c), 2) if c.sum() else None) for name, c in per_bin.items()},
@@ -233,7 +234,8 @@ def _size_line(result: dict) -> str:
 def markdown(result: dict) -> str:
     bins = list(result["miou_by_luminance"])
     lines = [f"# {result['architecture']} ({Path(result['checkpoint']).name}, step {result['step']}) on "
-             f"{result['data']} [{result['split']}]", "",
+             f"{result['data']} [{result['split']}]"
+             + (f", averaged over {result['turns']} test-time turns" if result.get("turns", 1) > 1 else ""), "",
              "| luminance | " + " | ".join(bins) + " | all |", "|---" * (len(bins) + 2) + "|",
              "| mIoU (%) | " + " | ".join("-" if result["miou_by_luminance"][b] is None else f"{result['miou_by_luminance'][b]:.1f}"
                                           for b in bins) + f" | {result['miou']:.1f} |",
@@ -323,10 +325,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-corruptions", action="store_true", help="skip the corruption robustness runs")
     p.add_argument("--fps-runs", type=int, default=50, help="timed frames for the CPU speed figure")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads (the speed figure depends on it)")
+    p.add_argument("--turns", type=int, default=1, help="average each frame's segmentation over this many of its "
+                                                        "eight right-angle turns and mirrors (the loop's "
+                                                        "protocol.segmentation_turns; default 1: the model alone)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     try:
-        result, extra = evaluate(args.checkpoint, args.data, args.split, not args.no_corruptions, args.fps_runs)
+        result, extra = evaluate(args.checkpoint, args.data, args.split, not args.no_corruptions, args.fps_runs,
+                                 turns=args.turns)
     except (CheckpointError, DatasetError, ConfigError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -22,9 +22,11 @@ NOTHING_SEEN = "the segmentation shows no garment to grasp"
 
 
 class Segmenter(Protocol):
-    def segment(self, observation: Observation, window: Window | None = None) -> np.ndarray:
+    def segment(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
         """(H, W) uint8 class ids, 0 = background, 1..K the loop's class names; with ``window``
-        (row0, col0, side), the segmentation of that square of the frame alone (the closer look)."""
+        (row0, col0, side), the segmentation of that square of the frame alone (the closer look);
+        ``turns`` (``protocol.segmentation_turns``): how many right-angle turns and mirrors of the
+        frame a learned segmenter averages over (one that has no use for them ignores it)."""
 
 
 @dataclass
@@ -92,17 +94,17 @@ class GraspLoop:
         beyond the workspace, or over the closer look's with ``protocol.closer_look_m``), or the
         searched region's class where the pixel is off every garment (the centre strategy's can be).
         """
-        seen = self.segmenter.segment(obs)
+        pr = self.protocol
+        seen = self.segmenter.segment(obs, turns=pr.segmentation_turns)
         if seen.shape != obs.depth.shape:
             raise ValueError(f"segmenter returned a {seen.shape} mask for a {obs.depth.shape} frame")
         points = base_points(obs)
         keep = workspace_mask(obs.depth, points, self.robot.workspace)
-        pr = self.protocol
         for p in self._failed_points:
             keep &= np.linalg.norm(points - p, axis=-1) > pr.retry_exclusion_m
         mask = np.where(keep, seen, 0).astype(np.uint8)
         g = plan_grasp(seen, mask, obs.depth, float(obs.intrinsics[0, 0]), pr.strategy, pr.k, pr.clearance_m,
-                       pr.decision_radius_m, pr.closer_look_m, lambda window: self.segmenter.segment(obs, window))
+                       pr.decision_radius_m, pr.closer_look_m, lambda window: self.segmenter.segment(obs, window, pr.segmentation_turns))
         return mask, g
 
     def attempt(self, index: int = 0) -> Attempt:

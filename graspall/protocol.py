@@ -5,7 +5,7 @@ basket; an attempt succeeds when the garment of the target category is placed in
 category's basket; 15 attempts per luminance bin (0-40, 40-80, 80-120), 3 rounds. The
 loop's own settings (grasp strategy, candidate count, approach height, the exclusion
 around a failed point, the clearance from other garments, the radius the basket is
-voted over, the closer look) are part of it, so a trial
+voted over, the closer look, the segmenter's test-time turns) are part of it, so a trial
 run over the bridge is the same trial as one in the simulator: the sim twin sends this
 object whole and the client rebuilds it with ``protocol_from_dict``.
 """
@@ -35,6 +35,9 @@ class TrialProtocol:
     # The closer look (ours): the class is voted on a second segmentation of a square this many metres
     # wide around the grasp point, the garment seen larger. 0 = off (vote on the first look).
     closer_look_m: float = 0.0
+    # Test-time augmentation (ours): a learned segmenter averages its class probabilities over this many
+    # of the frame's eight right-angle turns and mirrors (1 = the frame as it is; the oracle has none).
+    segmentation_turns: int = 8
 
 
 def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtocol:
@@ -56,6 +59,8 @@ def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtoco
             f"must be in [0, 1] m (0 = the whole garment region), got {p.decision_radius_m}")
     require(p.closer_look_m == 0 or 0.1 <= p.closer_look_m <= 3.0, f"{where}.closer_look_m",
             f"must be 0 (off) or in [0.1, 3] m, got {p.closer_look_m}")
+    require(1 <= p.segmentation_turns <= 8, f"{where}.segmentation_turns",
+            f"must be from 1 (the frame as it is) to 8 (every right-angle turn and mirror), got {p.segmentation_turns}")
     return p
 
 

@@ -1,6 +1,9 @@
 """A trained checkpoint as the grasp loop's segmenter: one RGB-D frame in, a class-id mask at frame size out.
 
 The checkpoint may be an exported ``.onnx`` file (``graspall.export``): it then runs in ONNX Runtime.
+With ``turns`` > 1 the frame is segmented in that many of its eight right-angle turns and mirrors
+(the shipped models are trained on all eight) and the class probabilities are averaged, each turned
+back first: test-time augmentation, one batch through the network.
 """
 from __future__ import annotations
 
@@ -16,13 +19,40 @@ from graspall.model import CheckpointError
 from graspall.model.inputs import prepare, to_tensors
 
 
+# The eight right-angle turns and mirrors of a square image as (transpose, flipped axes), the identity first.
+TURNS = ((False, ()), (True, (3,)), (False, (2, 3)), (True, (2,)),  # rotations by 0, 90, 180, 270 degrees
+         (False, (3,)), (False, (2,)), (True, ()), (True, (2, 3)))  # and their mirrors
+
+
+def _turn(x: torch.Tensor, transpose: bool, flips: tuple[int, ...]) -> torch.Tensor:
+    x = x.transpose(2, 3) if transpose else x
+    return x.flip(flips) if flips else x
+
+
+def _unturn(x: torch.Tensor, transpose: bool, flips: tuple[int, ...]) -> torch.Tensor:
+    x = x.flip(flips) if flips else x
+    return x.transpose(2, 3) if transpose else x
+
+
 @torch.inference_mode()
 def predict_logits(model: torch.nn.Module, rgb: list[np.ndarray], depth: list[np.ndarray], size: int,
-                   depth_scale_m: float, depth_enhance: bool = False) -> torch.Tensor:
-    """(B, K, H, W) logits at the frames' size for uint8 RGB frames and metric depth frames of one size."""
+                   depth_scale_m: float, depth_enhance: bool = False, turns: int = 1) -> torch.Tensor:
+    """(B, K, H, W) logits at the frames' size for uint8 RGB frames and metric depth frames of one size.
+
+    With ``turns`` > 1 (up to 8): the log of the class probabilities averaged over the first ``turns``
+    of ``TURNS`` (softmax of it gives the averaged probabilities; its argmax is the averaged vote).
+    """
+    if not 1 <= turns <= len(TURNS):
+        raise ValueError(f"turns: {turns} must be from 1 to {len(TURNS)} (the right-angle turns and mirrors)")
     frames = [prepare(c, d, size, depth_scale_m, depth_enhance) for c, d in zip(rgb, depth)]
     rgb_t, depth_t = to_tensors(np.stack([f[0] for f in frames]), np.stack([f[1] for f in frames]))
-    logits = model(rgb_t, depth_t)
+    if turns == 1:
+        logits = model(rgb_t, depth_t)
+    else:
+        b, used = rgb_t.shape[0], TURNS[:turns]
+        out = model(torch.cat([_turn(rgb_t, *t) for t in used]), torch.cat([_turn(depth_t, *t) for t in used]))
+        probs = [_unturn(p, *t).softmax(1) for p, t in zip(out.split(b), used)]
+        logits = torch.log(torch.stack(probs).mean(0).clamp_min(1e-12))
     h, w = rgb[0].shape[:2]
     if logits.shape[-2:] != (h, w):
         logits = F.interpolate(logits, size=(h, w), mode="bilinear", align_corners=False)
@@ -49,11 +79,11 @@ class ModelSegmenter:
         # model id (1..K) -> loop id (1..len(names)); background stays 0
         self.to_loop = np.array([0] + [names.index(c) + 1 for c in self.categories], dtype=np.uint8)
 
-    def segment(self, observation: Observation, window: Window | None = None) -> np.ndarray:
+    def segment(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
         rgb, depth = observation.rgb, observation.depth
         if window is not None:  # the closer look: the square alone, at the network's input size
             r0, c0, side = window
             rgb, depth = rgb[r0:r0 + side, c0:c0 + side], depth[r0:r0 + side, c0:c0 + side]
         logits = predict_logits(self.model, [rgb], [depth], self.cfg.model.input_size,
-                                self.cfg.model.depth_scale_m, self.depth_enhance)
+                                self.cfg.model.depth_scale_m, self.depth_enhance, turns)
         return self.to_loop[logits[0].argmax(0).numpy()]

@@ -157,7 +157,8 @@ def train(cfg: ExperimentConfig, data: GroupArrays, out: Path, progress: bool = 
             group["lr"] = learning_rate(step, cfg)
         batch = {k: (v.contiguous(memory_format=torch.channels_last) if v.ndim == 4 else v)
                  for k, v in data.batch(rng, cfg.train.batch_size, cfg.train.flip,
-                                            cfg.train.transpose, cfg.train.crop_min).items()}
+                                            cfg.train.transpose, cfg.train.crop_min,
+                                            cfg.train.patch).items()}
         losses = model.losses(batch)
         if not torch.isfinite(losses["total"]):
             raise FloatingPointError(f"step {step}: loss is {float(losses['total'])}; lower train.lr")

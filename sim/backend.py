@@ -280,8 +280,8 @@ class OracleSegmenter:
     def __init__(self, robot: SimRobot):
         self.robot = robot
 
-    def segment(self, observation: Observation, window: Window | None = None) -> np.ndarray:
-        mask = self.robot.oracle_mask()
+    def segment(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
+        mask = self.robot.oracle_mask()  # the truth: ``turns`` has nothing to average
         if window is None:
             return mask
         r0, c0, side = window

@@ -90,6 +90,7 @@ class TrainConfig:
     flip: bool = True  # random horizontal/vertical flips, the same for the whole group
     transpose: bool = False  # random transposes: with the flips, all 8 right-angle turns and mirrors
     crop_min: float = 1.0  # random square crops of this fraction of the frame side up to the whole (1 = none)
+    patch: int = 0  # train on random patch x patch windows of the frames at model.input_size, unscaled (0 = whole)
     depth_enhance: bool = False  # TSD-En on the depth input (Suppl. Sec. 5)
     threads: int = 2  # torch CPU threads
 
@@ -105,4 +106,11 @@ class ExperimentConfig:
             raise ConfigError("train.steps and train.batch_size must be at least 1")
         if not 0.2 <= self.train.crop_min <= 1.0:
             raise ConfigError(f"train.crop_min: {self.train.crop_min} must be in [0.2, 1] (a fraction of the frame side)")
+        patch, size = self.train.patch, self.model.input_size
+        if patch and not (16 <= patch <= size and patch % 16 == 0):
+            raise ConfigError(f"train.patch: {patch} must be 0 (whole frames) or a multiple of 16 from 16 to "
+                              f"model.input_size ({size})")
+        if patch and self.train.crop_min < 1.0:
+            raise ConfigError("train.patch and train.crop_min < 1 exclude each other: a patch keeps the frame's "
+                              "scale, a crop rescales it")
         return self

@@ -34,10 +34,12 @@ def test_the_training_candidates_are_the_shipped_model_trained_otherwise():
     shipped = model_fields(CONFIGS / "graspall.yaml")
     for name in ("graspall_crops",):
         assert model_fields(CONFIGS / f"models/{name}.yaml") == shipped, name
+    patch = model_fields(CONFIGS / "models/graspall_patch.yaml")  # the frames unscaled: the input size alone differs
+    assert {k: v for k, v in patch.items() if shipped[k] != v} == {"input_size": 256}
 
 
 def test_every_shipped_model_config_builds():
     paths = [CONFIGS / "graspall.yaml", *sorted((CONFIGS / "models").glob("*.yaml"))]
-    assert len(paths) == 12
+    assert len(paths) == 13
     for path in paths:
         build_model(load_config(ExperimentConfig, path).validate().model)

@@ -4,8 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from graspall.config import ConfigError
 from graspall.grasp import (NoGraspError, choose, deproject, depth_optimal, geometric_centre, instance_class,
                             look_window, plan_grasp)
+from graspall.protocol import TrialProtocol, validate_protocol
 
 
 def _scene():
@@ -96,16 +98,25 @@ def test_loop_does_not_ask_for_a_failed_point_again():
         def stop(self): pass
 
     class Seg:
-        def segment(self, obs):
+        def __init__(self):
+            self.turns = []
+
+        def segment(self, obs, window=None, turns=1):
+            self.turns.append(turns)
             m = np.zeros((40, 40), np.uint8)
             m[5:35, 5:35] = 1
             return m
 
-    robot = FakeRobot()
-    attempts = GraspLoop(robot, Seg(), ["cloth"], max_attempts=3).run()
+    robot, seg = FakeRobot(), Seg()
+    attempts = GraspLoop(robot, seg, ["cloth"], max_attempts=3).run()
     assert len(attempts) == 3 and all(not a.holding for a in attempts)
     gaps = [np.linalg.norm(a - b) for i, a in enumerate(robot.picks) for b in robot.picks[:i]]
     assert min(gaps) > 0.05, "a failed grasp point was tried again"
+    assert set(seg.turns) == {TrialProtocol().segmentation_turns}  # the protocol's test-time turns reach the segmenter
+    GraspLoop(robot, seg, ["cloth"], TrialProtocol(segmentation_turns=1), max_attempts=1).run()
+    assert seg.turns[-1] == 1
+    with pytest.raises(ConfigError, match="segmentation_turns"):
+        validate_protocol(TrialProtocol(segmentation_turns=9))
 
 
 def test_the_basket_is_voted_over_the_garment_under_the_point_not_the_largest_class():

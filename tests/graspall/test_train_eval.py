@@ -59,6 +59,29 @@ def test_crops_and_turns_keep_images_and_labels_together(tiny_dataset):
         ExperimentConfig(train=TrainConfig(crop_min=0.05)).validate()
 
 
+def test_patches_cut_every_array_of_a_sample_at_one_place_and_scale(tiny_dataset):
+    g = load_groups(tiny_dataset, "train", 32, 0.1, (50, 150), progress=False)
+    for s in range(len(g)):  # a label-coded image: the red channel is the class, green the row, blue the column
+        g.rgb[s][..., 0] = g.semantic[s] * 20
+        g.rgb[s][..., 1], g.rgb[s][..., 2] = np.mgrid[0:32, 0:32] * 8
+        g.depth[s][0] = np.mgrid[0:32, 0:32][0]
+    b = g.batch(np.random.default_rng(3), 12, flip=False, patch=16)
+    assert b["rgb"].shape == (12, 3, 16, 16) and b["depth"].shape == (12, 2, 16, 16)
+    assert b["semantic"].shape == (12, 16, 16) and b["canny_max"].shape == (12, 1, 16, 16)
+    rows = torch.round(b["rgb"][:, 1] * 255 / 8)
+    cols = torch.round(b["rgb"][:, 2] * 255 / 8)
+    assert torch.all(rows[:, 1:] - rows[:, :-1] == 1) and torch.all(cols[:, :, 1:] - cols[:, :, :-1] == 1)  # unscaled
+    assert torch.equal(torch.round(b["rgb"][:, 0] * 255 / 20).long(), b["semantic"])  # labels cut with the image
+    assert torch.equal(b["depth"][:, 0], rows)  # and the depth too
+    assert len({int(r) for r in rows[:, 0, 0]}) > 1  # windows at different places
+    with pytest.raises(ValueError, match="train.patch"):
+        g.batch(np.random.default_rng(0), 2, flip=False, patch=48)
+    with pytest.raises(ConfigError, match="train.patch"):
+        ExperimentConfig(model=ModelConfig(input_size=128), train=TrainConfig(patch=200)).validate()
+    with pytest.raises(ConfigError, match="exclude"):
+        ExperimentConfig(model=ModelConfig(input_size=128), train=TrainConfig(patch=64, crop_min=0.5)).validate()
+
+
 def test_a_short_training_run_lowers_the_loss(arrays, tmp_path):
     final = train(small_experiment(60), arrays, tmp_path / "run", progress=False)
     rows = list(csv.DictReader((tmp_path / "run" / "log.csv").open()))
@@ -157,3 +180,25 @@ def test_the_segmenter_maps_model_classes_onto_the_loops(arrays, tiny_dataset, t
                        window=(8, 20, 40)).shape == (40, 40)  # the closer look: the window alone
     with pytest.raises(CheckpointError, match="no basket"):
         ModelSegmenter(final, class_names=cats[1:])
+
+
+def test_test_time_turns_average_the_eight_turns_and_turn_each_back(arrays, tmp_path):
+    from graspall.segmenter import TURNS, predict_logits
+    model = load_model(train(small_experiment(5), arrays, tmp_path / "run", progress=False))[0]
+    rng = np.random.default_rng(4)
+    rgb = rng.integers(0, 255, (32, 32, 3), dtype=np.uint8)
+    depth = rng.uniform(1.0, 1.3, (32, 32)).astype(np.float32)
+
+    def probs(r, d, turns):
+        return predict_logits(model, [r], [d], 32, 0.1, turns=turns)[0].softmax(0)
+    one = probs(rgb, depth, 1)
+    assert torch.allclose(one, predict_logits(model, [rgb], [depth], 32, 0.1)[0].softmax(0))  # 1 = as before
+    every = probs(rgb, depth, len(TURNS))
+    assert not torch.allclose(every, one, atol=1e-4)  # an untrained net is not symmetric: the turns do something
+    # Averaged over all eight, the segmentation turns with the frame: a mirrored or transposed frame
+    # gives the mirrored or transposed segmentation.
+    assert torch.allclose(probs(rgb[:, ::-1].copy(), depth[:, ::-1].copy(), 8), every.flip(2), atol=1e-5)
+    assert torch.allclose(probs(rgb.transpose(1, 0, 2).copy(), depth.T.copy(), 8), every.transpose(1, 2), atol=1e-5)
+    assert torch.allclose(every.sum(0), torch.ones(32, 32), atol=1e-5)  # still probabilities
+    with pytest.raises(ValueError, match="turns"):
+        predict_logits(model, [rgb], [depth], 32, 0.1, turns=9)

@@ -135,7 +135,7 @@ def test_grasp_loop_with_the_oracle_clears_a_scene(tw):
 
 
 class _Blind:
-    def segment(self, observation):
+    def segment(self, observation, window=None, turns=1):
         return np.zeros(observation.depth.shape, np.uint8)
 
 
