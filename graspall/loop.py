@@ -103,8 +103,10 @@ class GraspLoop:
         for p in self._failed_points:
             keep &= np.linalg.norm(points - p, axis=-1) > pr.retry_exclusion_m
         mask = np.where(keep, seen, 0).astype(np.uint8)
+        def look(window: Window) -> np.ndarray:
+            return self.segmenter.segment(obs, window, pr.segmentation_turns)
         g = plan_grasp(seen, mask, obs.depth, float(obs.intrinsics[0, 0]), pr.strategy, pr.k, pr.clearance_m,
-                       pr.decision_radius_m, pr.closer_look_m, lambda window: self.segmenter.segment(obs, window, pr.segmentation_turns))
+                       pr.decision_radius_m, pr.closer_look_m, look)
         return mask, g
 
     def attempt(self, index: int = 0) -> Attempt:
