@@ -5,7 +5,8 @@ shipped config (weights do not change the cost, so no training is needed), times
 frame path the grasp loop uses (resize, depth encoding, network, mask upsampling) in torch
 and, exported (``graspall.export``), in ONNX Runtime, in the same run and thread count, and
 prints and saves bench/results/model_speed.json (``onnxruntime`` and ``torch_over_onnxruntime``
-per model; needs the deploy extra).
+per model, and ``torch_turns`` and ``onnxruntime_turns``: one look of the grasp loop, the frame in
+the protocol's test-time turns as one batch; needs the deploy extra).
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from graspall.evaluate import flops, frames_per_second
 from graspall.export import OnnxModel, export_model
 from graspall.model import build_model, count_parameters
 from graspall.model.config import ExperimentConfig
+from graspall.protocol import TrialProtocol
 
 CONFIGS = {"graspall": "configs/graspall.yaml", "graspall-paper": "configs/models/graspall_paper.yaml", "rgb": "configs/models/rgb.yaml",
            "early-fusion": "configs/models/early_fusion.yaml", "two-stream": "configs/models/two_stream.yaml"}
@@ -34,6 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
+    turns = TrialProtocol().segmentation_turns
     models = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, path in CONFIGS.items():
@@ -47,7 +50,12 @@ def main(argv: list[str] | None = None) -> int:
             ort = frames_per_second(exported, cfg, runs=args.runs)
             models[name]["onnxruntime"] = ort
             models[name]["torch_over_onnxruntime"] = round(models[name]["median_ms"] / ort["median_ms"], 2)
-            print(f"{name}: torch {models[name]['median_ms']} ms, onnxruntime {ort['median_ms']} ms", flush=True)
+            # The grasp loop's look: the frame in the protocol's test-time turns, one batch.
+            models[name]["torch_turns"] = frames_per_second(model, cfg, runs=args.runs, turns=turns)
+            models[name]["onnxruntime_turns"] = frames_per_second(exported, cfg, runs=args.runs, turns=turns)
+            print(f"{name}: torch {models[name]['median_ms']} ms, onnxruntime {ort['median_ms']} ms; with {turns} "
+                  f"turns {models[name]['torch_turns']['median_ms']} and "
+                  f"{models[name]['onnxruntime_turns']['median_ms']} ms", flush=True)
     report({"benchmark": "model_speed", "frame": 256, "models": models}, args.out)
     return 0
 

@@ -107,15 +107,16 @@ def flops(model: torch.nn.Module, size: int) -> int:
     return int(counter.get_total_flops())
 
 
-def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int = 50) -> dict:
-    """Median time of a whole 256 x 256 frame (resize, depth encoding, network, mask upsampling) on the CPU."""
+def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int = 50, turns: int = 1) -> dict:
+    """Median time of a whole 256 x 256 frame (resize, depth encoding, network, mask upsampling) on the CPU,
+    with ``turns`` test-time turns averaged (the loop's ``protocol.segmentation_turns``)."""
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 256, (frame, frame, 3), dtype=np.uint8)
     depth = np.full((frame, frame), 1.8, np.float32)
     times = []
     for i in range(runs + 5):
         t = time.perf_counter()
-        predict_logits(model, [rgb], [depth], cfg.model.input_size, cfg.model.depth_scale_m)
+        predict_logits(model, [rgb], [depth], cfg.model.input_size, cfg.model.depth_scale_m, turns=turns)
         if i >= 5:
             times.append(time.perf_counter() - t)
     ms = statistics.median(times) * 1000
