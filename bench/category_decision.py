@@ -64,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"error: --turns: {exc}", file=sys.stderr)
         return 2
+    turns = protocol.segmentation_turns
     labels = [bin_label(protocol.bins, i) for i in range(len(protocol.bins))]
     counts: dict[str, dict[str, list[int]]] = {b: {} for b in labels + ["all"]}
     for group in MiggDataset(args.data, "all").groups():
@@ -72,7 +73,6 @@ def main(argv: list[str] | None = None) -> int:
             b = bin_of(lum, protocol.bins)
             # The segmenter reads only the frames; the camera pose does not enter the decision.
             obs = Observation(rgb, group.depth.astype(np.float32), K, np.eye(4), 0.0)
-            turns = protocol.segmentation_turns
             pred = segmenter.segment(obs, turns=turns)
             found = (decisions(pred, group.depth, K, protocol, lambda w, obs=obs: segmenter.segment(obs, w, turns))
                      if b is not None else None)

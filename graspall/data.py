@@ -67,6 +67,21 @@ def random_box(rng: np.random.Generator, h: int, w: int, crop_min: float) -> tup
     return int(rng.integers(h - side + 1)), int(rng.integers(w - side + 1)), side
 
 
+def random_patches(rng: np.random.Generator, patch: int, rgb: np.ndarray, rgb_max: np.ndarray, depth: np.ndarray,
+                   sem: np.ndarray, canny: np.ndarray) -> tuple[np.ndarray, ...]:
+    """One random ``patch`` window per sample of a batch, cut from every array of the sample alike
+    ((B, H, W, ...) arrays, ``depth`` (B, 2, H, W))."""
+    side = sem.shape[1]
+    if patch > side:
+        raise ValueError(f"train.patch: {patch} is larger than the arrays ({side} x {side})")
+    y0, x0 = rng.integers(side - patch + 1, size=(2, len(sem)))
+    cut = [(slice(y, y + patch), slice(x, x + patch)) for y, x in zip(y0, x0)]
+
+    def pick(arr: np.ndarray, lead: tuple = ()) -> np.ndarray:
+        return np.stack([arr[i][lead + c] for i, c in enumerate(cut)])
+    return pick(rgb), pick(rgb_max), pick(depth, (slice(None),)), pick(sem), pick(canny)
+
+
 @dataclass
 class GroupArrays:
     rgb: np.ndarray  # (S, K, s, s, 3) uint8, level 0 brightest
@@ -100,7 +115,7 @@ class GroupArrays:
             rgb, rgb_max = self.rgb[s, lvl], self.rgb[s, 0]
             depth, sem, canny = self.depth[s], self.semantic[s], self.canny[s]
             if patch:
-                rgb, rgb_max, depth, sem, canny = self._patches(rng, patch, rgb, rgb_max, depth, sem, canny)
+                rgb, rgb_max, depth, sem, canny = random_patches(rng, patch, rgb, rgb_max, depth, sem, canny)
         for kind in (["flip W", "flip H"] if flip else []) + (["transpose"] if transpose else []):
             for i in np.flatnonzero(rng.random(size) < 0.5):
                 _turn(kind, i, (rgb, rgb_max, sem, canny), depth)
@@ -109,19 +124,6 @@ class GroupArrays:
         return {"rgb": rgb_t, "depth": depth_t, "rgb_max": rgb_max_t,
                 "canny_max": torch.from_numpy(canny[:, None].astype(np.float32)),
                 "semantic": torch.from_numpy(sem.astype(np.int64))}
-
-    def _patches(self, rng: np.random.Generator, patch: int, rgb: np.ndarray, rgb_max: np.ndarray,
-                 depth: np.ndarray, sem: np.ndarray, canny: np.ndarray) -> tuple[np.ndarray, ...]:
-        """One random ``patch`` window per sample, cut from every array of the sample alike."""
-        side = sem.shape[1]
-        if patch > side:
-            raise ValueError(f"train.patch: {patch} is larger than the arrays ({side} x {side})")
-        y0, x0 = rng.integers(side - patch + 1, size=(2, len(sem)))
-        cut = [(slice(y, y + patch), slice(x, x + patch)) for y, x in zip(y0, x0)]
-
-        def pick(arr: np.ndarray, lead: tuple = ()) -> np.ndarray:
-            return np.stack([arr[i][lead + c] for i, c in enumerate(cut)])
-        return pick(rgb), pick(rgb_max), pick(depth, (slice(None),)), pick(sem), pick(canny)
 
     def _cropped(self, rng: np.random.Generator, scenes: np.ndarray, levels: np.ndarray, crop_min: float):
         if self.frames is None:
