@@ -1,4 +1,5 @@
-"""Every shipped model config builds, and each ablation differs from GraspALL in exactly its own switch."""
+"""Every shipped model config builds, and each ablation differs from GraspALL in exactly its own switch
+(and trains by its recipe, at the stated quarter budget)."""
 from __future__ import annotations
 
 import dataclasses
@@ -23,6 +24,14 @@ def model_fields(path: Path) -> dict:
 def test_each_ablation_switches_off_exactly_its_part(name):
     full, ablated = model_fields(CONFIGS / "graspall.yaml"), model_fields(CONFIGS / f"models/ablation_{name}.yaml")
     assert {k: v for k, v in ablated.items() if full[k] != v} == ABLATIONS[name]
+
+
+@pytest.mark.parametrize("name", sorted(ABLATIONS))
+def test_each_ablation_trains_as_the_shipped_model_at_a_quarter_of_its_steps(name):
+    shipped = load_config(ExperimentConfig, CONFIGS / "graspall.yaml").validate().train
+    ablated = load_config(ExperimentConfig, CONFIGS / f"models/ablation_{name}.yaml").validate().train
+    assert ablated.steps * 4 == shipped.steps
+    assert dataclasses.replace(ablated, steps=shipped.steps) == shipped
 
 
 def test_the_paper_model_differs_from_the_shipped_one_in_depth_skips_alone():
