@@ -264,7 +264,8 @@ def summarise_all(cfg: BenchmarkConfig, rows: dict[str, list[dict]], seg: dict[s
         methods[m.name] = entry
     bins = tcfg.protocol.bins
     return {"bins": [bin_label(bins, i) for i in range(len(bins))], "categories": categories,
-            "seed": cfg.seed, "trials_per_bin": cfg.trials, "rounds": cfg.rounds, "methods": methods,
+            "seed": cfg.seed, "trials_per_bin": cfg.trials, "rounds": cfg.rounds,
+            "segmentation_turns": tcfg.protocol.segmentation_turns, "methods": methods,
             "findings": findings(methods, [bin_label(bins, i) for i in range(len(bins))])}
 
 
@@ -319,7 +320,8 @@ def markdown(summary: dict, command: str, machine: str, trial_s: float) -> str:
     bins, methods = summary["bins"], summary["methods"]
     closed = {n: m for n, m in methods.items() if "trials" in m}
     L = [f"Command: `{command}` (trial seed {summary['seed']}, {summary['trials_per_bin']} attempts per bin and round, "
-         f"{summary['rounds']} rounds; {machine}; the trial jobs took {trial_s / 60:.0f} worker-minutes).", "",
+         f"{summary['rounds']} rounds; the loop segments each look over {summary['segmentation_turns']} test-time "
+         f"turns; {machine}; the trial jobs took {trial_s / 60:.0f} worker-minutes).", "",
          "**Closed-loop grasp success (%)**, mean ± std over rounds; pooled successes / attempts in the last column:", "",
          "| method | strategy | " + " | ".join(bins) + " | all |", "|---" * (len(bins) + 3) + "|"]
     for n, m in closed.items():
@@ -342,7 +344,7 @@ def markdown(summary: dict, command: str, machine: str, trial_s: float) -> str:
     first = next(iter(methods.values()))["segmentation"]
     L += ["", f"**Segmentation mIoU (%)** on the test split ({first['scenes']} scenes, {first['images']} images; "
           "images per bin: " + ", ".join(f"{b} {first['images_by_luminance'][b]}" for b in seg_bins) + "), "
-          "and the cost of one 256 x 256 RGB-D frame on the CPU:", "",
+          "one look per frame (the model alone), and the cost of one 256 x 256 RGB-D frame on the CPU:", "",
           "| method | " + " | ".join(seg_bins) + " | all | params | GFLOPs | ms / frame | FPS |", "|---" * (len(seg_bins) + 6) + "|"]
     seen = set()
     for n, m in methods.items():

@@ -108,7 +108,8 @@ def summarise(rows: list[dict], bins: list[list[float]], rounds: int) -> dict:
             reasons[key] = reasons.get(key, 0) + 1
     secs = [sum(x["seconds"].values()) for x in rows]
     wins = int(sum(x["success"] for x in rows))
-    return {"attempts": len(rows), "success_rate": round(float(np.mean([x["success"] for x in rows])), 4) if rows else None,
+    # six digits: a share kept to four and printed to one decimal rounds twice (92/135 would print 68.2, not 68.1)
+    return {"attempts": len(rows), "success_rate": round(float(np.mean([x["success"] for x in rows])), 6) if rows else None,
             "success_ci95": wilson_interval(wins, len(rows)),
             "per_bin": per_bin, "per_category": per_category, "failure_reasons": reasons,
             "category_decision": category_decision(rows, bins),

@@ -33,3 +33,9 @@ def test_the_summary_scores_the_basket_decision_and_names_whose_fault_a_wrong_ba
     assert s["failure_reasons"]["the pinch lifted another garment (wrong basket)"] == 1
     assert s["failure_reasons"]["a cloth blew up in the simulation"] == 1  # the simulator's fault, named apart
     assert s["per_bin"]["0-40"]["success_ci95"] == wilson_interval(1, 2)
+
+
+def test_the_overall_share_prints_as_successes_over_attempts_to_one_decimal():
+    # 92/135 is 68.148%: a share kept to four digits (0.6815) would print as 68.2
+    rows = [_row("0-40", i < 92, "sock", "sock", "sock") for i in range(135)]
+    assert f"{100 * summarise(rows, BINS, 1)['success_rate']:.1f}" == "68.1"
