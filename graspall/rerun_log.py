@@ -3,14 +3,19 @@
 Per attempt, on the ``attempt`` timeline: the RGB frame, depth, the predicted mask and (in the
 simulator) the true one, the grasp pixel, the point cloud and the grasp point in the cell frame,
 the pick's joint path (and TCP path where the caller knew the kinematics) on a ``pick_step``
-timeline, and the outcome with its reason. ``rerun FILE.rrd`` opens it. The recording is built
-from the record folder after the run, so trials in several worker processes make one file.
+timeline, and the outcome with its reason. ``rerun FILE.rrd`` opens it in the layout of
+``blueprint()``. The recording is built from the record folder after the run, so trials in several
+worker processes make one file.
 
 rerun-sdk is the optional ``rerun`` extra, imported only here.
 """
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import tempfile
+import time
 from pathlib import Path
 
 import cv2
@@ -45,6 +50,31 @@ def _cloud(depth_m: np.ndarray, K: np.ndarray, T: np.ndarray, rgb: np.ndarray, s
     return (T @ cam)[:3].T, rgb[v, u]
 
 
+def blueprint():
+    """The viewer's layout saved with the recording: the frame with the predicted mask and the grasp pixel, the
+    true mask, depth and the cell in 3-D across the top; the pick's joints and the outcomes below."""
+    import rerun.blueprint as rrb
+    frame = ["camera/rgb", "camera/grasp"]
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(
+                rrb.Spatial2DView(name="frame, predicted mask, grasp pixel", origin="camera",
+                                  contents=frame + ["camera/mask"]),
+                rrb.Spatial2DView(name="true mask", origin="camera", contents=frame + ["camera/truth"]),
+                rrb.Spatial2DView(name="depth (m)", origin="camera", contents=["camera/depth", "camera/grasp"]),
+                rrb.Spatial3DView(name="cell frame: point cloud, grasp point, TCP path", origin="world",
+                                  eye_controls=rrb.EyeControls3D(tracking_entity="world/grasp", eye_up=(0.0, 0.0, 1.0))),
+                column_shares=[1, 1, 1, 1.3]),
+            rrb.Horizontal(
+                rrb.TimeSeriesView(name="pick joints (rad; scrub the pick_step timeline)", origin="arm/joints"),
+                rrb.TextLogView(name="outcomes", origin="outcome"),
+                column_shares=[1, 2]),
+            row_shares=[3, 2]),
+        rrb.TimePanel(timeline="attempt", state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"))
+
+
 def attempt_files(record: Path, rows: list[dict] | None = None) -> list[Path]:
     """The record's attempt JSONs: those of ``rows`` in their order, or all of them by name (round, part, attempt)."""
     if rows is not None:
@@ -62,10 +92,12 @@ def write_rrd(record: str | Path, out: str | Path, class_names: list[str], rows:
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".rrd.tmp")
     rec = rr.RecordingStream(name)
-    rec.save(str(tmp))
-    labels = [rr.AnnotationInfo(id=0, label="background", color=(0, 0, 0))]
+    rec.save(str(tmp), default_blueprint=blueprint())
+    # Background transparent, so a mask drawn over the frame shows the frame around the garments.
+    labels = [rr.AnnotationInfo(id=0, label="background", color=(0, 0, 0, 0))]
     labels += [rr.AnnotationInfo(id=i + 1, label=c) for i, c in enumerate(class_names)]
     rec.log("camera", rr.AnnotationContext(labels), static=True)
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # the cell frame: z up
     files = attempt_files(record, rows)
     for i, path in enumerate(files):
         row = json.loads(path.read_text())
@@ -100,3 +132,76 @@ def write_rrd(record: str | Path, out: str | Path, class_names: list[str], rows:
     rec.disconnect()
     tmp.replace(out)
     return len(files)
+
+
+@contextlib.contextmanager
+def _environment(**defaults: str):
+    """Environment variables set to ``defaults`` where unset, for the block."""
+    added = [k for k in defaults if k not in os.environ]
+    os.environ.update({k: defaults[k] for k in added})
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
+
+
+def _free_port() -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def screenshot(rrd: str | Path, png: str | Path, attempt: int = 0, window_size: str = "1600x900",
+               load_wait_s: float = 3.0) -> None:
+    """Save a picture of the viewer showing ``rrd`` at ``attempt`` (the saved layout, playback paused).
+
+    A headless viewer is started on a free port and shut down after. It renders with Vulkan, so it
+    needs a GPU or Mesa's software rasteriser lavapipe (Debian: ``apt-get install mesa-vulkan-drivers``).
+    """
+    rr = _rerun()
+    rrd, png = Path(rrd).resolve(), Path(png).resolve()
+    if not rrd.is_file():
+        raise FileNotFoundError(f"{rrd}: no such recording (write one with run_sim.py --rerun FILE.rrd)")
+    png.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as runtime, _environment(XDG_RUNTIME_DIR=runtime, RUST_LOG="error"):
+        try:  # the viewer inherits the environment: a runtime folder it asks for, its log kept to errors
+            viewer = rr.Viewer.spawn(headless=True, port=_free_port(), hide_welcome_screen=True,
+                                     extra_args=["--window-size", window_size, "--renderer", "vulkan"])
+        except Exception as exc:  # the viewer's own message says what is missing
+            raise RuntimeError(f"the headless Rerun viewer did not start ({exc}); it needs a GPU or Mesa's "
+                               "lavapipe (apt-get install mesa-vulkan-drivers)") from exc
+        try:
+            viewer.open(str(rrd))
+            time.sleep(load_wait_s)  # ``open`` returns before the chunks are in
+            viewer.set_time("attempt", sequence=int(attempt), play_state="paused")
+            time.sleep(load_wait_s)  # the frame of that attempt painted
+            tmp = png.with_suffix(".tmp.png")
+            viewer.save_screenshot(str(tmp))
+            tmp.replace(png)
+        finally:
+            viewer.quit()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m graspall.rerun_log FILE.rrd --screenshot PNG [--attempt N]``: a picture of a recording."""
+    import argparse
+    import sys
+    ap = argparse.ArgumentParser(prog="python -m graspall.rerun_log", description=main.__doc__.split(": ", 1)[1])
+    ap.add_argument("recording", help="a .rrd written by run_sim.py or run_real.py --rerun")
+    ap.add_argument("--screenshot", required=True, help="PNG to write")
+    ap.add_argument("--attempt", type=int, default=0, help="the attempt shown (its index on the attempt timeline)")
+    ap.add_argument("--window-size", default="1600x900", help="viewer size in points, WIDTHxHEIGHT")
+    args = ap.parse_args(argv)
+    try:
+        screenshot(args.recording, args.screenshot, args.attempt, args.window_size)
+    except (FileNotFoundError, RuntimeError, ImportError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.screenshot}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

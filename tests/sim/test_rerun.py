@@ -1,13 +1,20 @@
 """run_sim.py --rerun: a recording is written, holds every attempt on its timeline and the expected entities,
-and its pick path passes through the grasp point."""
+and its pick path passes through the grasp point; ``python -m graspall.rerun_log --screenshot`` pictures it."""
 from __future__ import annotations
 
+import glob
 import json
 
+import cv2
 import numpy as np
 from rerun.chunk import RrdReader
 
-from graspall.rerun_log import ENTITIES
+from graspall.rerun_log import ENTITIES, main as rerun_log_main
+
+
+def _vulkan_available() -> bool:
+    """A Vulkan driver the headless viewer can render with (a GPU's, or Mesa's lavapipe)."""
+    return bool(glob.glob("/usr/share/vulkan/icd.d/*.json") + glob.glob("/etc/vulkan/icd.d/*.json"))
 
 
 def test_a_trial_run_is_written_as_a_rerun_recording_and_reads_back(tmp_path):
@@ -30,6 +37,17 @@ def test_a_trial_run_is_written_as_a_rerun_recording_and_reads_back(tmp_path):
         if row["tcp_path"]:  # the arm's kinematics along the recorded joints reach the chosen point
             gap = np.linalg.norm(np.array(row["tcp_path"]) - np.array(row["point_base"]), axis=1).min()
             assert gap < 0.02, (path.name, gap)
+    if _vulkan_available():  # the picture of it, in the saved layout (no Vulkan driver: nothing to render with)
+        png = tmp_path / "shot.png"
+        assert rerun_log_main([str(rrd), "--screenshot", str(png), "--attempt", "1", "--window-size", "800x450"]) == 0
+        image = cv2.imread(str(png))
+        assert image is not None and image.shape[1] >= 800 and image.std() > 10, "a blank or missing screenshot"
+
+
+def test_a_screenshot_of_a_missing_recording_is_refused_naming_it(tmp_path, capsys):
+    assert rerun_log_main([str(tmp_path / "none.rrd"), "--screenshot", str(tmp_path / "s.png")]) == 2
+    assert "none.rrd: no such recording" in capsys.readouterr().err
+    assert not (tmp_path / "s.png").exists()
 
 
 def test_an_unwritable_recording_is_refused_before_any_trial(tmp_path, capsys):
