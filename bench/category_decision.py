@@ -8,8 +8,9 @@ radii (0: the whole connected garment region), the closer look at several window
 ``--namer`` the garment namer alone and its probabilities averaged with the segmentation's vote shares. Frames
 whose pixel lies on background in truth are left out (no rule can be right there). Run on the
 validation set, it is where ``protocol.decision_radius_m``, ``protocol.closer_look_m`` and
-``protocol.segmentation_turns`` (``--turns``) and whether the loop uses the namer are chosen; saves
-bench/results/category_decision.json.
+``protocol.segmentation_turns`` (``--turns``) and whether the loop uses the namer are chosen. The loop's
+own rule is also scored by how much of the grasped garment the camera sees (``shown_share``: folded
+or covered garments show part of their outline); saves bench/results/category_decision.json.
 """
 from __future__ import annotations
 
@@ -29,9 +30,31 @@ from graspall.namer import Namer
 from graspall.hal import Observation
 from graspall.protocol import TrialProtocol, bin_label, bin_of, validate_protocol
 from graspall.segmenter import ModelSegmenter
+from graspall.trials import wilson_interval
 
 RADII_M = (0.0, 0.03, 0.06, 0.1, 0.15)
+SHOWN_BANDS = ((0.0, 0.5), (0.5, 0.7), (0.7, 0.85), (0.85, float("inf")))  # shares of a garment's flat area seen
 LOOKS_M = (0.4, 0.55, 0.7)  # closer-look window sides tried (at the default radius)
+
+
+def shown_share(group, instance_id: int, K: np.ndarray) -> float | None:
+    """The share of a garment's flat area the frame shows: its visible pixels over the pixels its cloth would
+    cover laid flat and facing the camera at its median depth (folds and garments on top lower it; wrinkles
+    and tilt lower it a little too). None for a garment the scene's record does not list."""
+    garment = next((g for g in group.meta["garments"] if g["instance_id"] == instance_id), None)
+    pixels = group.instance == instance_id
+    if garment is None or not pixels.any():
+        return None
+    depth = float(np.median(group.depth[pixels & (group.depth > 0)])) if (pixels & (group.depth > 0)).any() else 0.0
+    if depth <= 0:
+        return None
+    flat_px = garment["area_m2"] * (float(K[0, 0]) / depth) * (float(K[1, 1]) / depth)
+    return float(pixels.sum()) / flat_px
+
+
+def _band(share: float) -> str:
+    lo, hi = next(b for b in SHOWN_BANDS if b[0] <= share < b[1])
+    return f"{lo:g}-{hi:g}" if hi != float("inf") else f">= {lo:g}"
 
 
 def decisions(pred: np.ndarray, depth: np.ndarray, K: np.ndarray, protocol: TrialProtocol,
@@ -49,6 +72,7 @@ def decisions(pred: np.ndarray, depth: np.ndarray, K: np.ndarray, protocol: Tria
         return None
     rules = {"largest class": g.region_class_id}
     rules.update({f"instance, {r:g} m": plan(r).class_id for r in RADII_M})
+    rules.setdefault(f"instance, {protocol.decision_radius_m:g} m", g.class_id)  # the loop's rule
     rules.update({f"closer look {s:g} m, instance {protocol.decision_radius_m:g} m":
                   plan(protocol.decision_radius_m, s).class_id for s in looks_m})
     if namer is not None:
@@ -87,6 +111,10 @@ def main(argv: list[str] | None = None) -> int:
     turns = protocol.segmentation_turns
     labels = [bin_label(protocol.bins, i) for i in range(len(protocol.bins))]
     counts: dict[str, dict[str, list[int]]] = {b: {} for b in labels + ["all"]}
+    loop_rule = f"instance, {protocol.decision_radius_m:g} m"
+    by_share = {_band(lo): [0, 0] for lo, _ in SHOWN_BANDS}  # the loop's rule: [right, looks] per shown share
+    names = ["background"] + segmenter.categories
+    confusion: dict[str, dict[str, int]] = {}  # the loop's rule: true category -> decided category -> looks
     for group in MiggDataset(args.data, "all").groups():
         K = np.array(group.meta["camera"]["intrinsics"])
         for rgb, lum in zip(group.rgb, group.luminance):
@@ -110,11 +138,23 @@ def main(argv: list[str] | None = None) -> int:
                 for key in (labels[b], "all"):
                     right, n = counts[key].get(name, [0, 0])
                     counts[key][name] = [right + int(c == truth), n + 1]
+            decided = confusion.setdefault(names[truth], {})
+            decided[names[rules[loop_rule]]] = decided.get(names[rules[loop_rule]], 0) + 1
+            share = shown_share(group, int(group.instance[v, u]), K)
+            if share is not None:
+                tally = by_share[_band(share)]
+                tally[0] += int(rules[loop_rule] == truth)
+                tally[1] += 1
     table = {b: {name: {"correct": r, "looks": n, "accuracy": round(r / n, 4) if n else None}
                  for name, (r, n) in rules.items()} for b, rules in counts.items()}
     report({"benchmark": "category_decision", "checkpoint": args.checkpoint, "namer": args.namer, "data": args.data,
             "clearance_m": protocol.clearance_m, "k": protocol.k, "segmentation_turns": protocol.segmentation_turns,
-            "per_bin": table}, args.out)
+            "per_bin": table,
+            "loop_rule_by_shown_share": {band: {"correct": r, "looks": n, "accuracy": round(r / n, 4) if n else None,
+                                                "accuracy_ci95": wilson_interval(r, n)}
+                                         for band, (r, n) in by_share.items()},
+            "loop_rule_confusion": {t: dict(sorted(d.items(), key=lambda kv: -kv[1])) for t, d in sorted(confusion.items())}},
+           args.out)
     return 0
 
 
