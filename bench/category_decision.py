@@ -43,11 +43,10 @@ def shown_share(group, instance_id: int, K: np.ndarray) -> float | None:
     and tilt lower it a little too). None for a garment the scene's record does not list."""
     garment = next((g for g in group.meta["garments"] if g["instance_id"] == instance_id), None)
     pixels = group.instance == instance_id
-    if garment is None or not pixels.any():
+    ranged = pixels & (group.depth > 0)
+    if garment is None or not ranged.any():
         return None
-    depth = float(np.median(group.depth[pixels & (group.depth > 0)])) if (pixels & (group.depth > 0)).any() else 0.0
-    if depth <= 0:
-        return None
+    depth = float(np.median(group.depth[ranged]))
     flat_px = garment["area_m2"] * (float(K[0, 0]) / depth) * (float(K[1, 1]) / depth)
     return float(pixels.sum()) / flat_px
 
