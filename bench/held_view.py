@@ -1,0 +1,198 @@
+"""Would a look at the garment hanging from the gripper name it better than the overhead frame of it lying folded?
+
+``python -m bench.held_view [--config configs/sim_trials.yaml] [--per-category 20] [--seed 30000]
+[--workers N]`` makes one-garment trial scenes (every category in turn, laid and folded as the trials
+lay them, under a random light of the scene's ladder) and per scene:
+
+- **overhead**: the shipped model's basket decision on the cell's overhead frame, as the grasp loop
+  makes it (``GraspLoop.plan``: 8 test-time turns, the garment's vote under the grasp pixel);
+- **held**: the oracle's depth-optimal pick, and over its tub in the carry pose, before lowering
+  (``SimRobot.before_lowering``), a side camera 1.3 m from the gripper, level with the hanging
+  cloth, renders the scene's segmentation; the held garment's silhouette is the feature: its metric
+  height, width and area (from the camera's distance) and its outline in its bounding square at
+  24 x 24. Leave-one-out nearest neighbour over all scenes names it (no choice fitted to these
+  scenes: the feature, its scaling and k = 1 were fixed before the run).
+
+Both are scored against the garment's true category, with Wilson 95% intervals; a picture of one
+hanging garment per category is saved beside the JSON. This is a feasibility measure for a second
+view (a camera at the carry pose), not part of the loop: the held view is rendered in the free
+camera's fixed light, not the scene's, and the classifier is the simplest there is.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from bench.report import report
+from graspall import DEFAULT_CHECKPOINT
+from graspall.config import ConfigError, load_config
+from graspall.parallel import run_jobs
+from graspall.trials import wilson_interval
+from sim.config import TrialConfig, validate_trials
+
+VIEW_SIZE = 256  # px, the side camera's square image
+VIEW_FOV_DEG = 60.0
+VIEW_DISTANCE_M = 1.3  # from the gripper, horizontally
+VIEW_DROP_M = 0.4  # the camera looks this far below the gripper, where the cloth hangs
+SILHOUETTE_PX = 24
+
+
+def _side_view(client, tcp: np.ndarray, base: np.ndarray, cell_middle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """RGB and body-id segmentation from a camera beside the gripper, at right angles to the arm's reach, on the
+    side towards the middle of the cell (at the ends of the tub row the other side is in the room's wall)."""
+    reach = (tcp - base)[:2]
+    reach = reach / max(np.linalg.norm(reach), 1e-9)
+    side = np.array([-reach[1], reach[0], 0.0])
+    target = tcp - np.array([0.0, 0.0, VIEW_DROP_M])
+    eye = min((target + VIEW_DISTANCE_M * side, target - VIEW_DISTANCE_M * side),
+              key=lambda e: float(np.linalg.norm((e - cell_middle)[:2])))
+    view = client.computeViewMatrix(eye.tolist(), target.tolist(), [0.0, 0.0, 1.0])
+    proj = client.computeProjectionMatrixFOV(VIEW_FOV_DEG, 1.0, 0.05, 8.0)
+    _, _, rgba, _, seg = client.getCameraImage(VIEW_SIZE, VIEW_SIZE, view, proj, renderer=client.ER_TINY_RENDERER,
+                                               lightDirection=[0.4, -0.3, 1.0], lightColor=[1, 1, 1],
+                                               lightAmbientCoeff=0.6, lightDiffuseCoeff=0.45,
+                                               lightSpecularCoeff=0.02, shadow=0)
+    rgb = np.asarray(rgba, np.uint8).reshape(VIEW_SIZE, VIEW_SIZE, 4)[:, :, :3]
+    return rgb, np.asarray(seg).reshape(VIEW_SIZE, VIEW_SIZE)
+
+
+def silhouette_feature(mask: np.ndarray) -> np.ndarray | None:
+    """Height, width, area (log metres, at the view's distance) and the outline in its bounding square."""
+    if mask.sum() < 4:
+        return None
+    m_per_px = 2 * VIEW_DISTANCE_M * np.tan(np.deg2rad(VIEW_FOV_DEG) / 2) / VIEW_SIZE
+    rows, cols = np.nonzero(mask)
+    r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    h, w = r1 - r0, c1 - c0
+    side = max(h, w)
+    square = np.zeros((side, side), np.float32)
+    square[(side - h) // 2:(side - h) // 2 + h, (side - w) // 2:(side - w) // 2 + w] = mask[r0:r1, c0:c1]
+    outline = cv2.resize(square, (SILHOUETTE_PX, SILHOUETTE_PX), interpolation=cv2.INTER_AREA).ravel()
+    sizes = np.log([h * m_per_px, w * m_per_px, mask.sum() * m_per_px ** 2])
+    # Each part weighs about equally: three log sizes (spread ~1 each) against 576 outline values in [0, 1].
+    return np.concatenate([sizes * 4.0, outline])
+
+
+def _scene(job: dict) -> dict | None:
+    """One scene: the overhead decision, then the held garment's side view; None if the pick held nothing."""
+    import torch
+    from graspall.grasp import deproject
+    from graspall.loop import GraspLoop
+    from graspall.segmenter import ModelSegmenter
+    from sim.backend import OracleSegmenter, SimRobot
+    from sim.lighting import sample_ladder
+    from sim.trials import TrialWorld
+    torch.set_num_threads(1)
+    cfg, category = job["cfg"], job["category"]
+    names = list(cfg.world.scene.categories)
+    tw = TrialWorld(cfg)
+    try:
+        rng = np.random.default_rng([job["seed"], job["index"]])
+        tw.new_scene(rng, categories=[category])
+        robot = SimRobot(tw, rng)
+        ladder = sample_ladder(cfg.world.lighting, rng)
+        robot.set_light(ladder[int(rng.integers(len(ladder)))])
+        obs = robot.observe()
+        model = ModelSegmenter(job["checkpoint"], class_names=names)
+        _, seen = GraspLoop(robot, model, names, cfg.protocol).plan(obs)
+        overhead = names[seen.class_id - 1] if seen is not None and seen.class_id else None
+        _, g = GraspLoop(robot, OracleSegmenter(robot), names, cfg.protocol).plan(obs)
+        if g is None:
+            return None
+        point = deproject(g.u, g.v, obs.depth[g.v, g.u], obs.intrinsics, obs.T_base_cam)
+        if not robot.pick(point, cfg.protocol.approach_height_m).holding:
+            return None
+        held = {}
+
+        def look() -> None:
+            tcp, base = tw.arm.tcp_world()[:3, 3], tw.arm.T_world_base[:3, 3]
+            held["rgb"], seg = _side_view(tw.client, tcp, base, tw.arm.T_world_cell[:3, 3])
+            held["mask"] = seg == robot.last_lifted
+
+        robot.before_lowering = look
+        robot.place(category)
+        feature = silhouette_feature(held["mask"]) if "mask" in held else None
+        return {"index": job["index"], "category": category, "luminance": round(float(obs.rgb.mean()), 1),
+                "overhead": overhead, "feature": None if feature is None else feature.tolist(),
+                "rgb": held.get("rgb"), "mask": held.get("mask")}
+    finally:
+        tw.close()
+
+
+def nearest_neighbour_names(features: np.ndarray, labels: list[str]) -> list[str]:
+    """Leave-one-out 1-nearest-neighbour: each row named by the closest other row."""
+    d = np.linalg.norm(features[:, None, :] - features[None, :, :], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    return [labels[int(j)] for j in d.argmin(1)]
+
+
+def _score(right: int, n: int) -> dict:
+    return {"correct": right, "looks": n, "accuracy": round(right / n, 4) if n else None,
+            "accuracy_ci95": wilson_interval(right, n)}
+
+
+def _picture(rows: list[dict], out: Path) -> None:
+    tiles = []
+    for category in dict.fromkeys(r["category"] for r in rows):
+        r = next(r for r in rows if r["category"] == category and r["mask"] is not None)
+        tile = r["rgb"].copy()
+        tile[~r["mask"]] = (tile[~r["mask"]] * 0.35).astype(np.uint8)
+        cv2.putText(tile, category, (6, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(tile)
+    cv2.imwrite(str(out), cv2.cvtColor(np.hstack(tiles), cv2.COLOR_RGB2BGR))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.held_view", description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="configs/sim_trials.yaml")
+    ap.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT, help="the overhead decision's model")
+    ap.add_argument("--per-category", type=int, default=20, help="scenes per garment category")
+    ap.add_argument("--seed", type=int, default=30_000, help="the scenes' seed (no other run uses it)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", default="bench/results/held_view.json")
+    ap.add_argument("--picture", default="docs/img/held_view.png")
+    args = ap.parse_args(argv)
+    try:
+        cfg = validate_trials(load_config(TrialConfig, args.config))
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.per_category < 2:
+        print(f"error: --per-category {args.per_category}: a nearest neighbour needs at least 2", file=sys.stderr)
+        return 2
+    categories = list(cfg.world.scene.categories)
+    jobs = [{"cfg": cfg, "checkpoint": args.checkpoint, "seed": args.seed, "index": i,
+             "category": categories[i % len(categories)]} for i in range(args.per_category * len(categories))]
+    rows = sorted((r for r in run_jobs(_scene, jobs, args.workers, fresh=True) if r is not None),
+                  key=lambda r: r["index"])
+    held = [r for r in rows if r["feature"] is not None]
+    named = nearest_neighbour_names(np.array([r["feature"] for r in held]), [r["category"] for r in held])
+    result = {
+        "benchmark": "held_view", "config": args.config, "checkpoint": args.checkpoint, "seed": args.seed,
+        "scenes": len(jobs), "held": len(held),
+        "overhead": _score(sum(r["overhead"] == r["category"] for r in held), len(held)),
+        "held_view_nearest_neighbour": _score(sum(n == r["category"] for n, r in zip(named, held)), len(held)),
+        "per_category": {c: {"looks": sum(r["category"] == c for r in held),
+                             "overhead": sum(r["category"] == c and r["overhead"] == c for r in held),
+                             "held_view": sum(r["category"] == c and n == c for n, r in zip(named, held))}
+                         for c in categories},
+        "held_view_confusion": {c: {m: sum(r["category"] == c and n == m for n, r in zip(named, held))
+                                    for m in categories if any(r["category"] == c and n == m
+                                                               for n, r in zip(named, held))}
+                                for c in categories},
+    }
+    report(result, args.out)
+    if held:
+        Path(args.picture).parent.mkdir(parents=True, exist_ok=True)
+        _picture(held, Path(args.picture))
+        print(f"wrote {args.picture}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
