@@ -6,13 +6,19 @@ frame path the grasp loop uses (resize, depth encoding, network, mask upsampling
 and, exported (``graspall.export``), in ONNX Runtime, in the same run and thread count, and
 prints and saves bench/results/model_speed.json (``onnxruntime`` and ``torch_over_onnxruntime``
 per model, and ``torch_turns`` and ``onnxruntime_turns``: one look of the grasp loop, the frame in
-the protocol's test-time turns as one batch; needs the deploy extra).
+the protocol's test-time turns as one batch; needs the deploy extra). ``--parts`` instead times each
+model's network part by part in torch (its top-level modules, one frame at the input size) and saves
+bench/results/model_speed_parts.json: where one architecture spends the time another does not.
 """
 from __future__ import annotations
 
 import argparse
 import tempfile
+import time
+from collections import defaultdict
 from pathlib import Path
+
+import numpy as np
 
 import torch
 
@@ -28,14 +34,57 @@ CONFIGS = {"graspall": "configs/graspall.yaml", "graspall-paper": "configs/model
            "early-fusion": "configs/models/early_fusion.yaml", "two-stream": "configs/models/two_stream.yaml"}
 
 
+@torch.inference_mode()
+def part_times(model: torch.nn.Module, size: int, runs: int) -> dict[str, float]:
+    """Median milliseconds per frame of each top-level module of ``model`` (those that run at inference),
+    timed by forward hooks on one random RGB-D frame of ``size``; a module list counts as one part."""
+    spent: dict[str, float] = defaultdict(float)
+    started: dict[int, float] = {}
+    handles = []
+    for name, child in model.named_children():
+        for module in (child if isinstance(child, torch.nn.ModuleList) else [child]):
+            handles.append(module.register_forward_pre_hook(
+                lambda m, _, key=id(module): started.__setitem__(key, time.perf_counter())))
+            handles.append(module.register_forward_hook(
+                lambda m, _, __, key=id(module), name=name: spent.__setitem__(
+                    name, spent[name] + time.perf_counter() - started[key])))
+    rgb, depth = torch.rand(1, 3, size, size), torch.rand(1, 2, size, size)
+    samples: dict[str, list[float]] = defaultdict(list)
+    try:
+        for i in range(runs + 10):  # the first ten warm up
+            spent.clear()
+            t0 = time.perf_counter()
+            model(rgb, depth)
+            total = time.perf_counter() - t0
+            if i >= 10:
+                for name, seconds in spent.items():
+                    samples[name].append(seconds)
+                samples["(whole network)"].append(total)
+    finally:
+        for h in handles:
+            h.remove()
+    return {name: round(1000 * float(np.median(v)), 3) for name, v in samples.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.model_speed", description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--runs", type=int, default=100)
-    ap.add_argument("--out", default="bench/results/model_speed.json")
+    ap.add_argument("--parts", action="store_true", help="time each model's network part by part instead")
+    ap.add_argument("--out", help="default: bench/results/model_speed.json, with --parts model_speed_parts.json")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
+    if args.parts:
+        parts = {}
+        for name, path in CONFIGS.items():
+            cfg = load_config(ExperimentConfig, path).validate()
+            parts[name] = part_times(build_model(cfg.model).eval(), cfg.model.input_size, args.runs)
+            print(f"{name}: " + ", ".join(f"{k} {v}" for k, v in parts[name].items()), flush=True)
+        report({"benchmark": "model_speed_parts", "threads": args.threads, "runs": args.runs,
+                "milliseconds": parts}, args.out or "bench/results/model_speed_parts.json")
+        return 0
+    args.out = args.out or "bench/results/model_speed.json"
     turns = TrialProtocol().segmentation_turns
     models = {}
     with tempfile.TemporaryDirectory() as tmp:
