@@ -51,6 +51,11 @@ def shown_share(group, instance_id: int, K: np.ndarray) -> float | None:
     return float(pixels.sum()) / flat_px
 
 
+def loop_rule(protocol: TrialProtocol) -> str:
+    """The name of the rule the grasp loop uses: the grasped garment's vote within the protocol's radius."""
+    return f"instance, {protocol.decision_radius_m:g} m"
+
+
 def _band(share: float) -> str:
     lo, hi = next(b for b in SHOWN_BANDS if b[0] <= share < b[1])
     return f"{lo:g}-{hi:g}" if hi != float("inf") else f">= {lo:g}"
@@ -71,7 +76,7 @@ def decisions(pred: np.ndarray, depth: np.ndarray, K: np.ndarray, protocol: Tria
         return None
     rules = {"largest class": g.region_class_id}
     rules.update({f"instance, {r:g} m": plan(r).class_id for r in RADII_M})
-    rules.setdefault(f"instance, {protocol.decision_radius_m:g} m", g.class_id)  # the loop's rule
+    rules.setdefault(loop_rule(protocol), g.class_id)
     rules.update({f"closer look {s:g} m, instance {protocol.decision_radius_m:g} m":
                   plan(protocol.decision_radius_m, s).class_id for s in looks_m})
     if namer is not None:
@@ -110,12 +115,13 @@ def main(argv: list[str] | None = None) -> int:
     turns = protocol.segmentation_turns
     labels = [bin_label(protocol.bins, i) for i in range(len(protocol.bins))]
     counts: dict[str, dict[str, list[int]]] = {b: {} for b in labels + ["all"]}
-    loop_rule = f"instance, {protocol.decision_radius_m:g} m"
+    rule = loop_rule(protocol)
     by_share = {_band(lo): [0, 0] for lo, _ in SHOWN_BANDS}  # the loop's rule: [right, looks] per shown share
     names = ["background"] + segmenter.categories
     confusion: dict[str, dict[str, int]] = {}  # the loop's rule: true category -> decided category -> looks
     for group in MiggDataset(args.data, "all").groups():
         K = np.array(group.meta["camera"]["intrinsics"])
+        shares = {g["instance_id"]: shown_share(group, g["instance_id"], K) for g in group.meta["garments"]}
         for rgb, lum in zip(group.rgb, group.luminance):
             b = bin_of(lum, protocol.bins)
             # The segmenter reads only the frames; the camera pose does not enter the decision.
@@ -138,11 +144,11 @@ def main(argv: list[str] | None = None) -> int:
                     right, n = counts[key].get(name, [0, 0])
                     counts[key][name] = [right + int(c == truth), n + 1]
             decided = confusion.setdefault(names[truth], {})
-            decided[names[rules[loop_rule]]] = decided.get(names[rules[loop_rule]], 0) + 1
-            share = shown_share(group, int(group.instance[v, u]), K)
+            decided[names[rules[rule]]] = decided.get(names[rules[rule]], 0) + 1
+            share = shares.get(int(group.instance[v, u]))
             if share is not None:
                 tally = by_share[_band(share)]
-                tally[0] += int(rules[loop_rule] == truth)
+                tally[0] += int(rules[rule] == truth)
                 tally[1] += 1
     table = {b: {name: {"correct": r, "looks": n, "accuracy": round(r / n, 4) if n else None}
                  for name, (r, n) in rules.items()} for b, rules in counts.items()}

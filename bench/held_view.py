@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections import Counter
 from pathlib import Path
 
 import cv2
@@ -33,6 +34,7 @@ from graspall import DEFAULT_CHECKPOINT
 from graspall.config import ConfigError, load_config
 from graspall.parallel import run_jobs
 from graspall.trials import wilson_interval
+from sim.cell_views import free_camera_image
 from sim.config import TrialConfig, validate_trials
 
 VIEW_SIZE = 256  # px, the side camera's square image
@@ -40,6 +42,7 @@ VIEW_FOV_DEG = 60.0
 VIEW_DISTANCE_M = 1.3  # from the gripper, horizontally
 VIEW_DROP_M = 0.4  # the camera looks this far below the gripper, where the cloth hangs
 SILHOUETTE_PX = 24
+M_PER_PX = 2 * VIEW_DISTANCE_M * np.tan(np.deg2rad(VIEW_FOV_DEG) / 2) / VIEW_SIZE  # at the gripper's distance
 
 
 def _side_view(client, tcp: np.ndarray, base: np.ndarray, cell_middle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -51,21 +54,13 @@ def _side_view(client, tcp: np.ndarray, base: np.ndarray, cell_middle: np.ndarra
     target = tcp - np.array([0.0, 0.0, VIEW_DROP_M])
     eye = min((target + VIEW_DISTANCE_M * side, target - VIEW_DISTANCE_M * side),
               key=lambda e: float(np.linalg.norm((e - cell_middle)[:2])))
-    view = client.computeViewMatrix(eye.tolist(), target.tolist(), [0.0, 0.0, 1.0])
-    proj = client.computeProjectionMatrixFOV(VIEW_FOV_DEG, 1.0, 0.05, 8.0)
-    _, _, rgba, _, seg = client.getCameraImage(VIEW_SIZE, VIEW_SIZE, view, proj, renderer=client.ER_TINY_RENDERER,
-                                               lightDirection=[0.4, -0.3, 1.0], lightColor=[1, 1, 1],
-                                               lightAmbientCoeff=0.6, lightDiffuseCoeff=0.45,
-                                               lightSpecularCoeff=0.02, shadow=0)
-    rgb = np.asarray(rgba, np.uint8).reshape(VIEW_SIZE, VIEW_SIZE, 4)[:, :, :3]
-    return rgb, np.asarray(seg).reshape(VIEW_SIZE, VIEW_SIZE)
+    return free_camera_image(client, eye, target, np.array([0.0, 0.0, 1.0]), VIEW_SIZE, VIEW_FOV_DEG)
 
 
 def silhouette_feature(mask: np.ndarray) -> np.ndarray | None:
     """Height, width, area (log metres, at the view's distance) and the outline in its bounding square."""
     if mask.sum() < 4:
         return None
-    m_per_px = 2 * VIEW_DISTANCE_M * np.tan(np.deg2rad(VIEW_FOV_DEG) / 2) / VIEW_SIZE
     rows, cols = np.nonzero(mask)
     r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
     h, w = r1 - r0, c1 - c0
@@ -73,7 +68,7 @@ def silhouette_feature(mask: np.ndarray) -> np.ndarray | None:
     square = np.zeros((side, side), np.float32)
     square[(side - h) // 2:(side - h) // 2 + h, (side - w) // 2:(side - w) // 2 + w] = mask[r0:r1, c0:c1]
     outline = cv2.resize(square, (SILHOUETTE_PX, SILHOUETTE_PX), interpolation=cv2.INTER_AREA).ravel()
-    sizes = np.log([h * m_per_px, w * m_per_px, mask.sum() * m_per_px ** 2])
+    sizes = np.log([h * M_PER_PX, w * M_PER_PX, mask.sum() * M_PER_PX ** 2])
     # Each part weighs about equally: three log sizes (spread ~1 each) against 576 outline values in [0, 1].
     return np.concatenate([sizes * 4.0, outline])
 
@@ -117,8 +112,7 @@ def _scene(job: dict) -> dict | None:
         robot.before_lowering = look
         robot.place(category)
         feature = silhouette_feature(held["mask"]) if "mask" in held else None
-        return {"index": job["index"], "category": category, "luminance": round(float(obs.rgb.mean()), 1),
-                "overhead": overhead, "feature": None if feature is None else feature.tolist(),
+        return {"index": job["index"], "category": category, "overhead": overhead, "feature": None if feature is None else feature.tolist(),
                 "rgb": held.get("rgb"), "mask": held.get("mask")}
     finally:
         tw.close()
@@ -172,19 +166,17 @@ def main(argv: list[str] | None = None) -> int:
                   key=lambda r: r["index"])
     held = [r for r in rows if r["feature"] is not None]
     named = nearest_neighbour_names(np.array([r["feature"] for r in held]), [r["category"] for r in held])
+    pairs = Counter((r["category"], n) for r, n in zip(held, named))  # (true, held-view name) -> looks
+    looks = Counter(r["category"] for r in held)
+    overhead_right = Counter(r["category"] for r in held if r["overhead"] == r["category"])
     result = {
         "benchmark": "held_view", "config": args.config, "checkpoint": args.checkpoint, "seed": args.seed,
         "scenes": len(jobs), "held": len(held),
-        "overhead": _score(sum(r["overhead"] == r["category"] for r in held), len(held)),
-        "held_view_nearest_neighbour": _score(sum(n == r["category"] for n, r in zip(named, held)), len(held)),
-        "per_category": {c: {"looks": sum(r["category"] == c for r in held),
-                             "overhead": sum(r["category"] == c and r["overhead"] == c for r in held),
-                             "held_view": sum(r["category"] == c and n == c for n, r in zip(named, held))}
+        "overhead": _score(sum(overhead_right.values()), len(held)),
+        "held_view_nearest_neighbour": _score(sum(pairs[c, c] for c in categories), len(held)),
+        "per_category": {c: {"looks": looks[c], "overhead": overhead_right[c], "held_view": pairs[c, c]}
                          for c in categories},
-        "held_view_confusion": {c: {m: sum(r["category"] == c and n == m for n, r in zip(named, held))
-                                    for m in categories if any(r["category"] == c and n == m
-                                                               for n, r in zip(named, held))}
-                                for c in categories},
+        "held_view_confusion": {c: {m: pairs[c, m] for m in categories if pairs[c, m]} for c in categories},
     }
     report(result, args.out)
     if held:

@@ -38,16 +38,21 @@ CONFIGS = {"graspall": "configs/graspall.yaml", "graspall-paper": "configs/model
 def part_times(model: torch.nn.Module, size: int, runs: int) -> dict[str, float]:
     """Median milliseconds per frame of each top-level module of ``model`` (those that run at inference),
     timed by forward hooks on one random RGB-D frame of ``size``; a module list counts as one part."""
-    spent: dict[str, float] = defaultdict(float)
-    started: dict[int, float] = {}
+    spent: dict[str, float] = defaultdict(float)  # part name -> seconds in this forward
+    started: dict[torch.nn.Module, float] = {}
+    part_of: dict[torch.nn.Module, str] = {}
+
+    def start(module, _inputs) -> None:
+        started[module] = time.perf_counter()
+
+    def stop(module, _inputs, _output) -> None:
+        spent[part_of[module]] += time.perf_counter() - started[module]
+
     handles = []
     for name, child in model.named_children():
         for module in (child if isinstance(child, torch.nn.ModuleList) else [child]):
-            handles.append(module.register_forward_pre_hook(
-                lambda m, _, key=id(module): started.__setitem__(key, time.perf_counter())))
-            handles.append(module.register_forward_hook(
-                lambda m, _, __, key=id(module), name=name: spent.__setitem__(
-                    name, spent[name] + time.perf_counter() - started[key])))
+            part_of[module] = name
+            handles += [module.register_forward_pre_hook(start), module.register_forward_hook(stop)]
     rgb, depth = torch.rand(1, 3, size, size), torch.rand(1, 2, size, size)
     samples: dict[str, list[float]] = defaultdict(list)
     try:

@@ -21,16 +21,23 @@ from graspall.loop import GraspLoop
 from sim.config import TrialConfig, validate_trials
 
 
+def free_camera_image(client, eye: np.ndarray, target: np.ndarray, up: np.ndarray, size: int = 480,
+                      fov_deg: float = 55.0) -> tuple[np.ndarray, np.ndarray]:
+    """(size, size, 3) uint8 image and (size, size) body-id segmentation of the world from a free camera
+    in a fixed light."""
+    view = client.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist())
+    proj = client.computeProjectionMatrixFOV(fov_deg, 1.0, 0.05, 8.0)
+    _, _, rgba, _, seg = client.getCameraImage(size, size, view, proj, renderer=client.ER_TINY_RENDERER,
+                                               lightDirection=[0.4, -0.3, 1.0], lightColor=[1, 1, 1],
+                                               lightAmbientCoeff=0.6, lightDiffuseCoeff=0.45, lightSpecularCoeff=0.02,
+                                               shadow=0)
+    return np.asarray(rgba, np.uint8).reshape(size, size, 4)[:, :, :3], np.asarray(seg).reshape(size, size)
+
+
 def render_view(client, eye: np.ndarray, target: np.ndarray, up: np.ndarray, size: int = 480,
                 fov_deg: float = 55.0) -> np.ndarray:
     """(size, size, 3) uint8 image of the world from a free camera."""
-    view = client.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist())
-    proj = client.computeProjectionMatrixFOV(fov_deg, 1.0, 0.05, 8.0)
-    _, _, rgba, _, _ = client.getCameraImage(size, size, view, proj, renderer=client.ER_TINY_RENDERER,
-                                             lightDirection=[0.4, -0.3, 1.0], lightColor=[1, 1, 1],
-                                             lightAmbientCoeff=0.6, lightDiffuseCoeff=0.45, lightSpecularCoeff=0.02,
-                                             shadow=0)
-    return np.asarray(rgba, np.uint8).reshape(size, size, 4)[:, :, :3]
+    return free_camera_image(client, eye, target, up, size, fov_deg)[0]
 
 
 def _world(T: np.ndarray, p) -> np.ndarray:
