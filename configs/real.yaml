@@ -66,5 +66,8 @@ protocol:                        # a real cell's trial protocol (graspall/protoc
   decision_radius_m: 0.06
   closer_look_m: 0.0
   segmentation_turns: 8
+  lift_look_share: 0.85          # the look after the lift (a second frame while the arm holds the cloth)
+  lift_look_rise_m: 0.03
+  lift_look_min_px: 20
 cell:
   attempts: 10                   # attempts on a real cell per run (run_real.py --attempts)

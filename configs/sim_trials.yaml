@@ -14,6 +14,9 @@ protocol:                # graspall/protocol.py: the same object run_real.py and
   decision_radius_m: 0.06 # the basket: majority class of the grasped garment within this radius of the point
   closer_look_m: 0.0     # > 0: vote on a second segmentation of a window this wide around the point (off: measured worse)
   segmentation_turns: 8  # a learned segmenter averages over this many right-angle turns and mirrors of the frame
+  lift_look_share: 0.85  # look again after the lift; this share of the lifted cloth naming another class renames the basket (0: off)
+  lift_look_rise_m: 0.03 # cloth this much nearer the camera than the scene lay counts as lifted
+  lift_look_min_px: 20   # pixels of lifted cloth the renaming needs
 seed: 10000
 settle_after_place_s: 0.6
 rest:                    # while a garment moves, resting ones clear of it leave the simulation (docs/pybullet_cloth.md)

@@ -6,8 +6,9 @@ minimum-area rectangle. ``geometric_centre`` is the baseline it improves on: the
 of that rectangle itself, wherever it falls. ``instance_class`` decides the basket from
 the garment under the chosen pixel (ours; the paper uses the largest class), ``plan_grasp``
 puts the two together the way the grasp loop does, with an optional closer look (the
-segmenter run again on a window around the chosen pixel). ``deproject`` turns the chosen
-pixel into a 3-D point in the arm's base frame.
+segmenter run again on a window around the chosen pixel). ``lifted_votes`` and
+``renamed_by_lift`` are the look after the lift: what the pinch really took, from what changed in
+the frame. ``deproject`` turns the chosen pixel into a 3-D point in the arm's base frame.
 """
 from __future__ import annotations
 
@@ -182,6 +183,45 @@ def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: fl
             raise ValueError(f"the closer look returned a {mask.shape} mask for a {side} x {side} window")
     held = instance_class(mask, u, v, decision_radius_m * px_per_m)
     return replace(g, class_id=g.class_id if held is None else held, region_class_id=g.class_id)
+
+
+def lifted_votes(before: np.ndarray, depth_before: np.ndarray, after: np.ndarray, depth_after: np.ndarray,
+                 rise_m: float) -> np.ndarray:
+    """Pixel counts per class id (background 0) of the cloth a lift took, from segmentations and depth frames
+    taken before the pick and after it (the look after the lift).
+
+    The lifted cloth is where the frame changed: garment pixels of ``after`` more than ``rise_m`` nearer
+    the camera than the scene lay (the cloth hanging from the fingers), counted by their class in
+    ``after``, and garment pixels of ``before`` that now show something else no nearer (the cloth's old
+    place, uncovered), counted by their class in ``before``. Pixels without depth in either frame have
+    no say; nor has the arm (background to the segmenter), nor cloth that stayed where it lay.
+    """
+    if not (before.shape == after.shape == depth_before.shape == depth_after.shape):
+        raise ValueError(f"frames before {before.shape}/{depth_before.shape} and after {after.shape}/"
+                         f"{depth_after.shape} the lift differ in shape")
+    ranged = (depth_before > 0) & (depth_after > 0)
+    raised = ranged & (depth_after < depth_before - rise_m)
+    garment_after = (after > 0) & (after != 255)
+    garment_before = (before > 0) & (before != 255)
+    uncovered = ranged & ~raised & garment_before & (after != before)
+    n = int(max(before.max(initial=0), after.max(initial=0))) + 1
+    votes = (np.bincount(after[raised & garment_after].ravel(), minlength=n)
+             + np.bincount(before[uncovered].ravel(), minlength=n))
+    votes[0] = 0
+    if n > 255:
+        votes[255] = 0
+    return votes
+
+
+def renamed_by_lift(votes: np.ndarray, planned: int, share: float, min_px: int) -> int | None:
+    """The class the look after the lift names instead of ``planned``, or None: only where at least ``min_px``
+    pixels of lifted cloth are seen and at least ``share`` of them name one other class (a pinch that took a
+    neighbour); a look that is not that sure leaves the plan alone."""
+    total = int(votes.sum())
+    if total < min_px:
+        return None
+    c = int(np.argmax(votes))
+    return c if c != planned and votes[c] >= share * total else None
 
 
 def deproject(u: float, v: float, depth_m: float, intrinsics: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The grasp loop: observe, segment, choose a grasp point, pick, place into the predicted class's basket, repeat.
+"""The grasp loop: observe, segment, choose a grasp point, pick, look again, place into the held class's basket, repeat.
 
 It drives any ``graspall.hal.Robot`` (the simulated arm or the real one over the bridge)
 and any segmenter (the simulator's oracle now, the trained GraspALL model later). It does
@@ -12,7 +12,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from graspall.grasp import GraspPixel, Window, deproject, plan_grasp
+from graspall.grasp import GraspPixel, Window, deproject, lifted_votes, plan_grasp, renamed_by_lift
 from graspall.hal import Observation, Robot
 from graspall.imaging import luminance
 from graspall.protocol import TrialProtocol, validate_protocol
@@ -47,6 +47,7 @@ class Attempt:
     holding: bool = False
     placed: bool = False
     reason: str = ""  # why the attempt stopped short, if it did
+    renamed_from: str | None = None  # the planned basket, where the look after the lift sent the cloth elsewhere
     seconds: dict[str, float] = field(default_factory=dict)
     joint_path: list[list[float]] = field(default_factory=list, repr=False)  # (rad) the pick's, as the robot reported
     observation: Observation | None = field(default=None, repr=False)
@@ -103,6 +104,11 @@ class GraspLoop:
         ``protocol.closer_look_m``; or the searched region's class where the pixel is off every
         garment (the centre strategy's can be).
         """
+        _, mask, g = self._plan(obs)
+        return mask, g
+
+    def _plan(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, GraspPixel | None]:
+        """``plan`` with the whole frame's segmentation first (the look after the lift compares with it)."""
         pr = self.protocol
         seen = self.segmenter.segment(obs, turns=pr.segmentation_turns)
         if seen.shape != obs.depth.shape:
@@ -120,7 +126,19 @@ class GraspLoop:
                 return self.namer.name(obs, whole, u, v, pr.segmentation_turns)
         g = plan_grasp(seen, mask, obs.depth, float(obs.intrinsics[0, 0]), pr.strategy, pr.k, pr.clearance_m,
                        pr.decision_radius_m, pr.closer_look_m, look, name)
-        return mask, g
+        return seen, mask, g
+
+    def look_after_lift(self, obs: Observation, seen: np.ndarray, planned: int) -> int | None:
+        """The class the cloth in the fingers shows in a second frame, where it is another than ``planned``
+        and the look is sure of it (``protocol.lift_look_share``), else None; the frame is taken with the
+        arm where the pick left it, holding the cloth up."""
+        pr = self.protocol
+        after = self.robot.observe()
+        seen_after = self.segmenter.segment(after, turns=pr.segmentation_turns)
+        if seen_after.shape != seen.shape:
+            raise ValueError(f"segmenter returned a {seen_after.shape} mask for a {seen.shape} frame")
+        votes = lifted_votes(seen, obs.depth, seen_after, after.depth, pr.lift_look_rise_m)
+        return renamed_by_lift(votes, planned, pr.lift_look_share, pr.lift_look_min_px)
 
     def attempt(self, index: int = 0) -> Attempt:
         """One attempt. When the segmentation shows nothing to grasp, the attempt has no basket and
@@ -128,7 +146,7 @@ class GraspLoop:
         t0 = time.perf_counter()
         obs = self.robot.observe()
         t1 = time.perf_counter()
-        mask, g = self.plan(obs)
+        seen, mask, g = self._plan(obs)
         t2 = time.perf_counter()
         a = Attempt(index, luminance(obs.rgb), observation=obs, mask=mask)
         if g is None:
@@ -149,12 +167,20 @@ class GraspLoop:
         if not pick.holding:
             self._failed_points.append(np.array(a.point_base))
         if pick.holding:
+            if self.protocol.lift_look_share > 0:  # a pinch can take a neighbour: send what is held where it belongs
+                t4 = time.perf_counter()
+                renamed = self.look_after_lift(obs, seen, g.class_id)
+                if renamed is not None:
+                    a.class_id, a.renamed_from = renamed, a.basket
+                    a.basket = self.class_names[renamed - 1]
+                a.seconds["lift_look"] = time.perf_counter() - t4
             place = self.robot.place(a.basket)
             a.placed, a.reason = place.released, place.reason
         else:
             a.reason = pick.reason
         self.robot.home()
-        a.seconds = {"observe": t1 - t0, "perception": t2 - t1, "choose": t3 - t2, "act": time.perf_counter() - t3}
+        a.seconds = {"observe": t1 - t0, "perception": t2 - t1, "choose": t3 - t2,
+                     "act": time.perf_counter() - t3 - a.seconds.get("lift_look", 0.0), **a.seconds}
         return a
 
     def run(self, on_attempt: Callable[[Attempt], None] | None = None, max_attempts: int | None = None) -> list[Attempt]:

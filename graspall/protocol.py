@@ -5,7 +5,7 @@ basket; an attempt succeeds when the garment of the target category is placed in
 category's basket; 15 attempts per luminance bin (0-40, 40-80, 80-120), 3 rounds. The
 loop's own settings (grasp strategy, candidate count, approach height, the exclusion
 around a failed point, the clearance from other garments, the radius the basket is
-voted over, the closer look, the segmenter's test-time turns) are part of it, so a trial
+voted over, the closer look, the segmenter's test-time turns, the look after the lift) are part of it, so a trial
 run over the bridge is the same trial as one in the simulator: the sim twin sends this
 object whole and the client rebuilds it with ``protocol_from_dict``.
 """
@@ -38,6 +38,14 @@ class TrialProtocol:
     # Test-time augmentation (ours): a learned segmenter averages its class probabilities over this many
     # of the frame's eight right-angle turns and mirrors (1 = the frame as it is; the oracle has none).
     segmentation_turns: int = 8
+    # The look after the lift (ours): once the pick holds cloth the loop looks again; the cloth the lift took
+    # is where the frame changed (garment pixels now more than ``lift_look_rise_m`` nearer the camera, named
+    # by the new look, and garment pixels it uncovered, named by the first). Where at least this share of
+    # them (and ``lift_look_min_px`` pixels) names one class other than the planned basket's, the pinch took a
+    # neighbour and the garment goes to that class's basket. 0 = off (no second look).
+    lift_look_share: float = 0.85
+    lift_look_rise_m: float = 0.03
+    lift_look_min_px: int = 20
 
 
 def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtocol:
@@ -61,6 +69,11 @@ def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtoco
             f"must be 0 (off) or in [0.1, 3] m, got {p.closer_look_m}")
     require(1 <= p.segmentation_turns <= 8, f"{where}.segmentation_turns",
             f"must be from 1 (the frame as it is) to 8 (every right-angle turn and mirror), got {p.segmentation_turns}")
+    require(p.lift_look_share == 0 or 0.5 < p.lift_look_share <= 1.0, f"{where}.lift_look_share",
+            f"must be 0 (off) or in (0.5, 1] (a majority of the lifted cloth's pixels), got {p.lift_look_share}")
+    require(0.005 <= p.lift_look_rise_m <= 0.3, f"{where}.lift_look_rise_m",
+            f"must be in [0.005, 0.3] m, got {p.lift_look_rise_m}")
+    require(p.lift_look_min_px >= 1, f"{where}.lift_look_min_px", f"must be a positive pixel count, got {p.lift_look_min_px}")
     return p
 
 

@@ -118,9 +118,10 @@ def write_rrd(record: str | Path, out: str | Path, class_names: list[str], rows:
         grasp = [row["point_base"]] if row.get("point_base") else np.zeros((0, 3))
         rec.log("world/grasp", rr.Points3D(grasp, radii=0.015, colors=(255, 0, 0)))
         verdict = "success" if row["success"] else f"failure: {row['reason']}"
+        renamed = f" (planned {row['renamed_from']}, renamed by the look after the lift)" if row.get("renamed_from") else ""
         rec.log("outcome", rr.TextLog(f"{row.get('scene_type')} scene {row.get('scene')}, luminance "
-                                      f"{row['luminance']}: predicted {row['predicted']}, lifted {row['lifted']}: "
-                                      f"{verdict}", level="INFO" if row["success"] else "WARN"))
+                                      f"{row['luminance']}: predicted {row['predicted']}{renamed}, lifted "
+                                      f"{row['lifted']}: {verdict}", level="INFO" if row["success"] else "WARN"))
         for k, q in enumerate(row.get("joint_path") or []):
             rec.set_time("pick_step", sequence=k)
             for j, angle in enumerate(q):

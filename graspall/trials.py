@@ -24,7 +24,7 @@ def attempt_row(rnd: int, index: int, scene: int, scene_type: str, bin_name: str
     and where the world knows it, target (the true category under the chosen pixel) and part (the bin the
     scene was lit for: rows are numbered within their (round, part))."""
     return {"round": rnd, "part": outcome.get("part"), "attempt": index, "scene": scene, "scene_type": scene_type,
-            "luminance": round(a.luminance, 2), "bin": bin_name, "predicted": a.basket,
+            "luminance": round(a.luminance, 2), "bin": bin_name, "predicted": a.basket, "renamed_from": a.renamed_from,
             "lifted": outcome["lifted"], "target": outcome.get("target"), "success": bool(outcome["success"]),
             "reason": a.reason if not a.holding else (outcome["reason"] or a.reason),
             "inside_fraction": round(float(outcome["inside_fraction"]), 3), "pixel": a.pixel,
@@ -70,12 +70,13 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> list[float] | No
 
 
 def category_decision(rows: list[dict], bins: list[list[float]]) -> dict:
-    """Per bin (and "all"): how often the basket the loop chose is the true category under its grasp pixel,
+    """Per bin (and "all"): how often the basket the loop planned is the true category under its grasp pixel,
     over the attempts where the world knows that category (the simulator; a real cell's rows lack it)."""
     out = {}
     for b in [bin_label(bins, i) for i in range(len(bins))] + ["all"]:
         looks = [x for x in rows if x.get("target") and x["predicted"] and (b == "all" or x["bin"] == b)]
-        out[b] = {"looks": len(looks), "correct": sum(x["predicted"] == x["target"] for x in looks)}
+        planned = [x.get("renamed_from") or x["predicted"] for x in looks]  # before the look after the lift
+        out[b] = {"looks": len(looks), "correct": sum(p == x["target"] for p, x in zip(planned, looks))}
     return out
 
 
@@ -106,13 +107,19 @@ def summarise(rows: list[dict], bins: list[list[float]], rounds: int) -> dict:
                 key = ("the grasped garment was named wrongly (wrong basket)" if x.get("target") and x["lifted"] == x["target"]
                        else "the pinch lifted another garment (wrong basket)")
             reasons[key] = reasons.get(key, 0) + 1
+    # The pinch took another garment than the one under the grasp pixel (the look after the lift may have renamed
+    # its basket, and the attempt then succeeds); renamed: the attempts whose basket that look changed.
+    other = [x for x in rows if x.get("lifted") and x.get("target") and x["lifted"] != x["target"]]
+    renamed = [x for x in rows if x.get("renamed_from")]
+    lift_look = {"lifts_of_another_garment": len(other), "of_them_placed_right": sum(x["success"] for x in other),
+                 "renamed": len(renamed), "renamed_to_the_lifted_garment": sum(x["predicted"] == x["lifted"] for x in renamed)}
     secs = [sum(x["seconds"].values()) for x in rows]
     wins = int(sum(x["success"] for x in rows))
     # six digits: a share kept to four and printed to one decimal rounds twice (92/135 would print 68.2, not 68.1)
     return {"attempts": len(rows), "success_rate": round(float(np.mean([x["success"] for x in rows])), 6) if rows else None,
             "success_ci95": wilson_interval(wins, len(rows)),
             "per_bin": per_bin, "per_category": per_category, "failure_reasons": reasons,
-            "category_decision": category_decision(rows, bins),
+            "category_decision": category_decision(rows, bins), "lift_look": lift_look,
             "seconds_per_attempt_median": round(float(np.median(secs)), 3) if secs else None}
 
 
@@ -122,8 +129,8 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, bins: list[list[fl
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "summary.json", {**meta, **summary})
     fields = ["round", "part", "attempt", "scene", "scene_type", "luminance", "bin", "predicted", "target", "lifted", "success",
-              "inside_fraction", "reason"]
-    lines = [",".join(fields)] + [",".join(_csv(x[f]) for f in fields) for x in rows]
+              "inside_fraction", "reason", "renamed_from"]
+    lines = [",".join(fields)] + [",".join(_csv(x.get(f)) for f in fields) for x in rows]
     atomic_write_bytes(out / "attempts.csv", ("\n".join(lines) + "\n").encode())
     import matplotlib
     matplotlib.use("Agg")
@@ -165,5 +172,10 @@ def print_table(summary: dict) -> None:
     if decision.get("all", {}).get("looks"):
         print("basket = category under the grasp point: " + ", ".join(
             f"{b} {v['correct']}/{v['looks']}" for b, v in decision.items()))
+    look = summary.get("lift_look")
+    if look:
+        print(f"the pinch took another garment than the one under the point: {look['lifts_of_another_garment']} "
+              f"({look['of_them_placed_right']} placed right); the look after the lift renamed {look['renamed']} "
+              f"({look['renamed_to_the_lifted_garment']} to the garment lifted)")
     print("failures: " + (", ".join(f"{k} {v}" for k, v in summary["failure_reasons"].items()) or "none"))
     print(f"median wall time per attempt: {summary['seconds_per_attempt_median']} s")

@@ -2,7 +2,8 @@
 
 The grasp loop drives this exactly as it drives the real arm through the bridge. The
 light for each scene is chosen by ``set_light``; ``oracle_mask`` gives the ground-truth
-segmentation of the last observation (the oracle segmenter).
+segmentation of the scene's last frame, or of the frame taken while holding cloth (the
+oracle segmenter, the judge).
 """
 from __future__ import annotations
 
@@ -31,6 +32,11 @@ class SimRobot(Robot):
         self.light: IlluminationSetting | None = None
         self._oracle: np.ndarray | None = None
         self._last_obs: Observation | None = None
+        # Frames taken while the gripper holds cloth (the loop's look after the lift) draw their sensor noise
+        # from a stream of their own, so the scene's frames draw the same noise with the look on or off, and
+        # the judge keeps reading the scene's frame.
+        self._held_rng = rng.spawn(1)[0]
+        self._scene_view: tuple[Observation, np.ndarray] | None = None  # the last frame with nothing held, its truth
         self._stopped = False
         self.timing = {"physics_s": 0.0, "render_s": 0.0, "planning_s": 0.0}
         self.last_lifted: int | None = None  # cloth body the last pick lifted (for the judge)
@@ -54,8 +60,10 @@ class SimRobot(Robot):
         t0 = time.perf_counter()
         self.tw.wake_all()
         cam = self.tw.state.camera
+        holding = not self.tw.arm.pinch.empty
+        rng = self._held_rng if holding else self.rng
         radiance, base = render_group(self.tw.client, cam, [self.light])
-        rgb = record(radiance[0], self.tw.cfg.world, self.rng).rgb
+        rgb = record(radiance[0], self.tw.cfg.world, rng).rgb
         oracle = np.zeros(base.segmentation.shape, np.uint8)
         for g in self.tw.remaining():
             oracle[base.segmentation == g.body] = g.category_id
@@ -65,9 +73,11 @@ class SimRobot(Robot):
         # Millimetre depth, as an RGB-D sensor delivers it, the dataset stores it and the bridge carries it,
         # with the sensor's noise and holes where the world's config turns them on (as the dataset has them).
         world = self.tw.cfg.world
-        depth = apply_depth_noise(base.depth, base.rgb @ GREY_WEIGHTS, cam.intrinsics, world.depth_noise, self.rng)
+        depth = apply_depth_noise(base.depth, base.rgb @ GREY_WEIGHTS, cam.intrinsics, world.depth_noise, rng)
         depth = mm_to_depth(depth_to_mm(depth))
         self._last_obs = Observation(rgb, depth, cam.intrinsics.copy(), T_base_cam, time.time())
+        if not holding:
+            self._scene_view = (self._last_obs, oracle)
         return self._last_obs
 
     def pick(self, point_base: np.ndarray, approach_height_m: float) -> PickResult:
@@ -142,16 +152,21 @@ class SimRobot(Robot):
     def set_light(self, setting: IlluminationSetting) -> None:
         self.light = setting
 
-    def oracle_mask(self) -> np.ndarray:
-        """Ground-truth semantic mask of the last observation (garments not yet in a basket)."""
-        if self._oracle is None:
+    def oracle_mask(self, observation: Observation | None = None) -> np.ndarray:
+        """Ground-truth semantic mask (garments not yet in a basket) of ``observation``, one of the last frame
+        and the last frame taken with nothing held; by default the latter, the scene as the attempt saw it."""
+        if self._scene_view is None:
             raise RobotError("observe() first: the oracle mask belongs to an observation")
-        return self._oracle
+        if observation is None or observation is self._scene_view[0]:
+            return self._scene_view[1]
+        if observation is self._last_obs:
+            return self._oracle
+        raise RobotError("the oracle mask is kept for the last frame and the last frame with nothing held only")
 
     def garment_in_workspace(self) -> bool:
-        """Does the last observation show, in truth, a garment pixel with depth inside the workspace?"""
+        """Does the scene's last frame (nothing held) show, in truth, a garment pixel with depth inside the workspace?"""
         from graspall.loop import base_points, workspace_mask
-        truth, obs = self.oracle_mask(), self._last_obs
+        obs, truth = self._scene_view if self._scene_view is not None else (None, self.oracle_mask())
         return bool(((truth > 0) & workspace_mask(obs.depth, base_points(obs), self.workspace)).any())
 
     def _rail(self, s: float) -> None:
@@ -281,7 +296,7 @@ class OracleSegmenter:
         self.robot = robot
 
     def segment(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
-        mask = self.robot.oracle_mask()  # the truth: ``turns`` has nothing to average
+        mask = self.robot.oracle_mask(observation)  # the truth: ``turns`` has nothing to average
         if window is None:
             return mask
         r0, c0, side = window

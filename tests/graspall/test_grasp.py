@@ -168,3 +168,80 @@ def test_a_look_window_stays_inside_the_frame():
     assert look_window(119, 99, 40, (100, 120)) == (60, 80, 40)
     assert look_window(60, 50, 500, (100, 120)) == (0, 10, 100)  # never larger than the frame
     assert look_window(60, 50, 3, (100, 120))[2] == 16
+
+
+def _two_garments():
+    """A 40x60 table 1.5 m from the camera: class 2 lying on the left, class 5 on the right (2 cm of cloth)."""
+    mask = np.zeros((40, 60), np.uint8)
+    depth = np.full((40, 60), 1.5, np.float32)
+    mask[5:35, 5:28], mask[5:35, 32:55] = 2, 5
+    depth[mask > 0] = 1.48
+    return mask, depth
+
+
+def test_the_look_after_the_lift_names_the_cloth_that_left_not_the_one_planned():
+    from graspall.grasp import lifted_votes, renamed_by_lift
+    before, depth_before = _two_garments()
+    after, depth_after = before.copy(), depth_before.copy()
+    after[5:35, 32:55], depth_after[5:35, 32:55] = 0, 1.5  # class 5 left its place: the table shows there ...
+    after[15:25, 38:48], depth_after[15:25, 38:48] = 5, 1.3  # ... and it hangs 20 cm up from the fingers
+    votes = lifted_votes(before, depth_before, after, depth_after, rise_m=0.03)
+    assert votes[5] == 23 * 30 and votes[2] == 0 and votes[0] == 0  # uncovered 690 px (hanging ones overlap them)
+    assert renamed_by_lift(votes, planned=2, share=0.9, min_px=20) == 5  # planned the left one: the pinch took 5
+    assert renamed_by_lift(votes, planned=5, share=0.9, min_px=20) is None  # took what it planned: nothing to do
+    assert renamed_by_lift(votes, planned=2, share=0.9, min_px=10_000) is None  # too little seen to overrule
+
+
+def test_an_unsure_or_empty_look_after_the_lift_leaves_the_plan_alone():
+    from graspall.grasp import lifted_votes, renamed_by_lift
+    before, depth = _two_garments()
+    assert lifted_votes(before, depth, before, depth, 0.03).sum() == 0  # nothing moved (the arm hid the lift)
+    votes = np.zeros(6, np.int64)
+    votes[2], votes[5] = 40, 60  # the lifted cloth's pixels split between two classes: a 60% look
+    assert renamed_by_lift(votes, planned=2, share=0.9, min_px=20) is None
+    assert renamed_by_lift(votes, planned=2, share=0.55, min_px=20) == 5
+    with pytest.raises(ValueError, match="differ in shape"):
+        lifted_votes(before, depth, before[:, :10], depth, 0.03)
+    with pytest.raises(ConfigError, match="lift_look_share"):
+        validate_protocol(TrialProtocol(lift_look_share=0.4))
+
+
+def test_the_loop_places_a_neighbour_the_pinch_took_in_the_neighbours_basket():
+    from graspall.hal import Observation, PickResult, PlaceResult, Robot
+    from graspall.loop import GraspLoop
+    before, depth_before = _two_garments()
+    depth_before[5:35, 5:28] = 1.46  # the left garment is the higher: depth-optimal picks it
+    after, depth_after = before.copy(), depth_before.copy()
+    after[5:35, 32:55], depth_after[5:35, 32:55] = 0, 1.5  # but the right one is what came up
+
+    class Cell(Robot):
+        """A camera above the two garments; the pick holds cloth, the frame after it shows which."""
+        def __init__(self):
+            self.holding, self.frames, self.placed = False, 0, []
+        baskets = property(lambda self: ["a", "b", "c", "d", "e"])
+        def observe(self):
+            self.frames += 1
+            K = np.array([[100.0, 0, 29.5], [0, 100.0, 19.5], [0, 0, 1]])
+            return Observation(np.zeros((40, 60, 3), np.uint8), depth_after if self.holding else depth_before, K,
+                               np.eye(4), 0.0)
+        def pick(self, point_base, approach_height_m=0.12):
+            self.holding = True
+            return PickResult(True, "")
+        def place(self, basket):
+            self.placed.append(basket)
+            self.holding = False
+            return PlaceResult(True, basket)
+        def home(self): pass
+        def stop(self): pass
+
+    class Seg:
+        def segment(self, obs, window=None, turns=1):
+            return after if obs.depth is depth_after else before
+
+    cell = Cell()
+    [a] = GraspLoop(cell, Seg(), cell.baskets, TrialProtocol(clearance_m=0.0), 1).run()
+    assert a.renamed_from == "b" and a.basket == "e" and cell.placed == ["e"] and cell.frames == 2
+    assert "lift_look" in a.seconds
+    cell = Cell()
+    [a] = GraspLoop(cell, Seg(), cell.baskets, TrialProtocol(clearance_m=0.0, lift_look_share=0.0), 1).run()
+    assert a.renamed_from is None and cell.placed == ["b"] and cell.frames == 1  # off: no second look

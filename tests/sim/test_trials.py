@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from graspall.grasp import deproject, depth_optimal
+from graspall.grasp import deproject, depth_optimal, lifted_votes
 from graspall.loop import NOTHING_SEEN, GraspLoop
 from sim.backend import OracleSegmenter, SimRobot
 from sim.config import TrialConfig, validate_trials
@@ -64,6 +64,24 @@ def test_pick_at_the_oracle_point_lifts_the_garment_and_its_basket_takes_it(tw):
     outcome = tw.judge(robot.last_lifted, "sock")
     assert outcome.success, outcome.reason
     assert outcome.inside_fraction > 0.5
+
+
+def test_a_look_while_holding_leaves_the_scenes_frames_and_truth_alone(tw):
+    """The loop's look after the lift is a frame of its own: it draws no noise from the scene's stream (the
+    scene's frames are the same with the look on or off) and the judge still reads the scene's truth."""
+    robot = _robot(tw, 1, ["sock"])
+    sock = tw.state.garments[0]
+    obs = robot.observe()
+    scene = robot.oracle_mask()
+    g = depth_optimal(scene, obs.depth, 50)
+    assert robot.pick(deproject(g.u, g.v, obs.depth[g.v, g.u], obs.intrinsics, obs.T_base_cam), APPROACH).holding
+    state = robot.rng.bit_generator.state
+    held = robot.observe()
+    assert robot.rng.bit_generator.state == state
+    assert robot.oracle_mask() is scene
+    votes = lifted_votes(scene, obs.depth, robot.oracle_mask(held), held.depth, TrialProtocol().lift_look_rise_m)
+    assert int(np.argmax(votes)) == sock.category_id and votes.sum() >= TrialProtocol().lift_look_min_px, votes
+    robot.place("sock")
 
 
 def test_pick_on_bare_furniture_lifts_nothing(tw):
