@@ -68,7 +68,8 @@ def test_pick_at_the_oracle_point_lifts_the_garment_and_its_basket_takes_it(tw):
 
 def test_a_look_while_holding_leaves_the_scenes_frames_and_truth_alone(tw):
     """The loop's look after the lift is a frame of its own: it draws no noise from the scene's stream (the
-    scene's frames are the same with the look on or off) and the judge still reads the scene's truth."""
+    scene's frames draw the same noise with the look on or off), the judge still reads the scene's truth,
+    and the lifted cloth's votes name the garment held."""
     robot = _robot(tw, 1, ["sock"])
     sock = tw.state.garments[0]
     obs = robot.observe()
