@@ -208,8 +208,6 @@ def lifted_votes(before: np.ndarray, depth_before: np.ndarray, after: np.ndarray
     votes = (np.bincount(after[raised & garment_after].ravel(), minlength=n)
              + np.bincount(before[uncovered].ravel(), minlength=n))
     votes[0] = 0
-    if n > 255:
-        votes[255] = 0
     return votes
 
 

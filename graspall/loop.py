@@ -110,9 +110,7 @@ class GraspLoop:
     def _plan(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, GraspPixel | None]:
         """``plan`` with the whole frame's segmentation first (the look after the lift compares with it)."""
         pr = self.protocol
-        seen = self.segmenter.segment(obs, turns=pr.segmentation_turns)
-        if seen.shape != obs.depth.shape:
-            raise ValueError(f"segmenter returned a {seen.shape} mask for a {obs.depth.shape} frame")
+        seen = self._segment(obs)
         points = base_points(obs)
         keep = workspace_mask(obs.depth, points, self.robot.workspace)
         for p in self._failed_points:
@@ -128,16 +126,20 @@ class GraspLoop:
                        pr.decision_radius_m, pr.closer_look_m, look, name)
         return seen, mask, g
 
+    def _segment(self, obs: Observation) -> np.ndarray:
+        """The whole frame's segmentation, at the protocol's test-time turns, checked against the frame."""
+        seen = self.segmenter.segment(obs, turns=self.protocol.segmentation_turns)
+        if seen.shape != obs.depth.shape:
+            raise ValueError(f"segmenter returned a {seen.shape} mask for a {obs.depth.shape} frame")
+        return seen
+
     def look_after_lift(self, obs: Observation, seen: np.ndarray, planned: int) -> int | None:
         """The class the cloth in the fingers shows in a second frame, where it is another than ``planned``
         and the look is sure of it (``protocol.lift_look_share``), else None; the frame is taken with the
         arm where the pick left it, holding the cloth up."""
         pr = self.protocol
         after = self.robot.observe()
-        seen_after = self.segmenter.segment(after, turns=pr.segmentation_turns)
-        if seen_after.shape != seen.shape:
-            raise ValueError(f"segmenter returned a {seen_after.shape} mask for a {seen.shape} frame")
-        votes = lifted_votes(seen, obs.depth, seen_after, after.depth, pr.lift_look_rise_m)
+        votes = lifted_votes(seen, obs.depth, self._segment(after), after.depth, pr.lift_look_rise_m)
         return renamed_by_lift(votes, planned, pr.lift_look_share, pr.lift_look_min_px)
 
     def attempt(self, index: int = 0) -> Attempt:
@@ -166,6 +168,7 @@ class GraspLoop:
         a.holding, a.joint_path = pick.holding, [list(map(float, q)) for q in pick.joint_path]
         if not pick.holding:
             self._failed_points.append(np.array(a.point_base))
+        looked = {}
         if pick.holding:
             if self.protocol.lift_look_share > 0:  # a pinch can take a neighbour: send what is held where it belongs
                 t4 = time.perf_counter()
@@ -173,14 +176,14 @@ class GraspLoop:
                 if renamed is not None:
                     a.class_id, a.renamed_from = renamed, a.basket
                     a.basket = self.class_names[renamed - 1]
-                a.seconds["lift_look"] = time.perf_counter() - t4
+                looked = {"lift_look": time.perf_counter() - t4}
             place = self.robot.place(a.basket)
             a.placed, a.reason = place.released, place.reason
         else:
             a.reason = pick.reason
         self.robot.home()
         a.seconds = {"observe": t1 - t0, "perception": t2 - t1, "choose": t3 - t2,
-                     "act": time.perf_counter() - t3 - a.seconds.get("lift_look", 0.0), **a.seconds}
+                     "act": time.perf_counter() - t3 - looked.get("lift_look", 0.0), **looked}
         return a
 
     def run(self, on_attempt: Callable[[Attempt], None] | None = None, max_attempts: int | None = None) -> list[Attempt]:

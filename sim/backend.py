@@ -30,13 +30,12 @@ class SimRobot(Robot):
         self.tw = trial_world
         self.rng = rng
         self.light: IlluminationSetting | None = None
-        self._oracle: np.ndarray | None = None
-        self._last_obs: Observation | None = None
         # Frames taken while the gripper holds cloth (the loop's look after the lift) draw their sensor noise
         # from a stream of their own, so the scene's frames draw the same noise with the look on or off, and
         # the judge keeps reading the scene's frame.
         self._held_rng = rng.spawn(1)[0]
         self._scene_view: tuple[Observation, np.ndarray] | None = None  # the last frame with nothing held, its truth
+        self._last_view: tuple[Observation, np.ndarray] | None = None  # the last frame of all, its truth
         self._stopped = False
         self.timing = {"physics_s": 0.0, "render_s": 0.0, "planning_s": 0.0}
         self.last_lifted: int | None = None  # cloth body the last pick lifted (for the judge)
@@ -67,7 +66,6 @@ class SimRobot(Robot):
         oracle = np.zeros(base.segmentation.shape, np.uint8)
         for g in self.tw.remaining():
             oracle[base.segmentation == g.body] = g.category_id
-        self._oracle = oracle
         self.timing["render_s"] += time.perf_counter() - t0
         T_base_cam = self.tw.arm.T_cell_world @ cam.T_world_cam  # the loop's frame is the cell frame
         # Millimetre depth, as an RGB-D sensor delivers it, the dataset stores it and the bridge carries it,
@@ -75,10 +73,11 @@ class SimRobot(Robot):
         world = self.tw.cfg.world
         depth = apply_depth_noise(base.depth, base.rgb @ GREY_WEIGHTS, cam.intrinsics, world.depth_noise, rng)
         depth = mm_to_depth(depth_to_mm(depth))
-        self._last_obs = Observation(rgb, depth, cam.intrinsics.copy(), T_base_cam, time.time())
+        obs = Observation(rgb, depth, cam.intrinsics.copy(), T_base_cam, time.time())
+        self._last_view = (obs, oracle)
         if not holding:
-            self._scene_view = (self._last_obs, oracle)
-        return self._last_obs
+            self._scene_view = self._last_view
+        return obs
 
     def pick(self, point_base: np.ndarray, approach_height_m: float) -> PickResult:
         """Drive the carriage in front of ``point_base`` (cell frame), then approach, pinch the top layer, lift."""
@@ -159,14 +158,15 @@ class SimRobot(Robot):
             raise RobotError("observe() first: the oracle mask belongs to an observation")
         if observation is None or observation is self._scene_view[0]:
             return self._scene_view[1]
-        if observation is self._last_obs:
-            return self._oracle
+        if observation is self._last_view[0]:
+            return self._last_view[1]
         raise RobotError("the oracle mask is kept for the last frame and the last frame with nothing held only")
 
     def garment_in_workspace(self) -> bool:
         """Does the scene's last frame (nothing held) show, in truth, a garment pixel with depth inside the workspace?"""
         from graspall.loop import base_points, workspace_mask
-        obs, truth = self._scene_view if self._scene_view is not None else (None, self.oracle_mask())
+        truth = self.oracle_mask()  # raises before any observation
+        obs = self._scene_view[0]
         return bool(((truth > 0) & workspace_mask(obs.depth, base_points(obs), self.workspace)).any())
 
     def _rail(self, s: float) -> None:
