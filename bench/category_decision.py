@@ -8,9 +8,11 @@ radii (0: the whole connected garment region), the closer look at several window
 ``--namer`` the garment namer alone and its probabilities averaged with the segmentation's vote shares. Frames
 whose pixel lies on background in truth are left out (no rule can be right there). Run on the
 validation set, it is where ``protocol.decision_radius_m``, ``protocol.closer_look_m`` and
-``protocol.segmentation_turns`` (``--turns``) and whether the loop uses the namer are chosen. The loop's
-own rule is also scored by how much of the grasped garment the camera sees (``shown_share``: folded
-or covered garments show part of their outline); saves bench/results/category_decision.json.
+``protocol.segmentation_turns`` (``--turns``) and whether the loop uses the namer are chosen.
+``--average CKPT`` (repeatable) also scores the vote, at the same pixel, on the mask of the class
+probabilities of the checkpoint and these models averaged (an ensemble). The loop's own rule is
+also scored by how much of the grasped garment the camera sees (``shown_share``: folded or
+covered garments show part of their outline); saves bench/results/category_decision.json.
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ from bench.report import report
 from graspall import DEFAULT_CHECKPOINT
 from graspall.config import ConfigError
 from graspall.dataset import MiggDataset
-from graspall.grasp import Window, instance_votes, plan_grasp
+from graspall.grasp import Window, instance_class, instance_votes, plan_grasp
 from graspall.namer import Namer
 from graspall.hal import Observation
 from graspall.protocol import TrialProtocol, bin_label, bin_of, validate_protocol
@@ -92,6 +94,13 @@ def decisions(pred: np.ndarray, depth: np.ndarray, K: np.ndarray, protocol: Tria
     return (g.u, g.v), rules
 
 
+def averaged_vote(probabilities: list[np.ndarray], u: int, v: int, radius_px: float) -> int | None:
+    """The garment vote at (u, v) (``instance_class``) on the argmax of class probability maps (C, H, W) averaged
+    over models; None off garments."""
+    averaged = np.mean(probabilities, axis=0).argmax(0).astype(np.uint8)
+    return instance_class(averaged, u, v, radius_px)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.category_decision", description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT)
@@ -100,12 +109,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--turns", type=int, help="test-time turns of the segmentation (default: the protocol's, "
                                                f"{TrialProtocol().segmentation_turns})")
     ap.add_argument("--namer", help="also score the garment namer of this checkpoint (python -m graspall.namer)")
+    ap.add_argument("--average", action="append", default=[], metavar="CKPT",
+                    help="also score the vote on the mask of this model's class probabilities averaged with the "
+                         "checkpoint's (repeatable: an ensemble)")
     ap.add_argument("--no-closer-look", action="store_true", help="leave the closer-look rules out (they segment "
                                                                    "three more windows a frame)")
     ap.add_argument("--out", default="bench/results/category_decision.json")
     args = ap.parse_args(argv)
     segmenter = ModelSegmenter(args.checkpoint, threads=args.threads)
     namer = Namer(args.namer, class_names=segmenter.categories) if args.namer else None
+    others = [ModelSegmenter(c, class_names=segmenter.categories, threads=args.threads) for c in args.average]
     protocol = TrialProtocol() if args.turns is None else replace(TrialProtocol(), segmentation_turns=args.turns)
     try:
         validate_protocol(protocol)
@@ -139,6 +152,11 @@ def main(argv: list[str] | None = None) -> int:
             truth = int(group.semantic[v, u])
             if truth == 0:
                 continue
+            if others:
+                d = float(group.depth[v, u])
+                radius_px = protocol.decision_radius_m * float(K[0, 0]) / d if d > 0 else 0.0
+                c = averaged_vote([s.probabilities(obs, turns=turns) for s in [segmenter, *others]], u, v, radius_px)
+                rules[f"averaged with {len(others)} more"] = rules[rule] if c is None else c
             for name, c in rules.items():
                 for key in (labels[b], "all"):
                     right, n = counts[key].get(name, [0, 0])
@@ -152,7 +170,8 @@ def main(argv: list[str] | None = None) -> int:
                 tally[1] += 1
     table = {b: {name: {"correct": r, "looks": n, "accuracy": round(r / n, 4) if n else None}
                  for name, (r, n) in rules.items()} for b, rules in counts.items()}
-    report({"benchmark": "category_decision", "checkpoint": args.checkpoint, "namer": args.namer, "data": args.data,
+    report({"benchmark": "category_decision", "checkpoint": args.checkpoint, "namer": args.namer,
+            "averaged_with": args.average, "data": args.data,
             "clearance_m": protocol.clearance_m, "k": protocol.k, "segmentation_turns": protocol.segmentation_turns,
             "per_bin": table,
             "loop_rule_by_shown_share": {band: {"correct": r, "looks": n, "accuracy": round(r / n, 4) if n else None,

@@ -81,12 +81,25 @@ class ModelSegmenter:
                                   f"class for (loop classes: {names})")
         # model id (1..K) -> loop id (1..len(names)); background stays 0
         self.to_loop = np.array([0] + [names.index(c) + 1 for c in self.categories], dtype=np.uint8)
+        self.loop_classes = len(names)
 
-    def segment(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
+    def _logits(self, observation: Observation, window: Window | None, turns: int) -> torch.Tensor:
+        """(K, H, W) logits of the frame, or of ``window`` alone (the closer look) at the network's input size."""
         rgb, depth = observation.rgb, observation.depth
-        if window is not None:  # the closer look: the square alone, at the network's input size
+        if window is not None:
             r0, c0, side = window
             rgb, depth = rgb[r0:r0 + side, c0:c0 + side], depth[r0:r0 + side, c0:c0 + side]
-        logits = predict_logits(self.model, [rgb], [depth], self.cfg.model.input_size,
-                                self.cfg.model.depth_scale_m, self.depth_enhance, turns)
-        return self.to_loop[logits[0].argmax(0).numpy()]
+        return predict_logits(self.model, [rgb], [depth], self.cfg.model.input_size,
+                              self.cfg.model.depth_scale_m, self.depth_enhance, turns)[0]
+
+    def segment(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
+        return self.to_loop[self._logits(observation, window, turns).argmax(0).numpy()]
+
+    def probabilities(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
+        """(L + 1, H, W) float32 class probabilities indexed by loop class id (0 background; a loop class this
+        model does not predict has 0), so models with different class lists can be averaged; their argmax is
+        ``segment``'s mask (but for exact ties)."""
+        probs = self._logits(observation, window, turns).softmax(0).numpy()
+        out = np.zeros((self.loop_classes + 1, *probs.shape[1:]), np.float32)
+        out[self.to_loop] = probs
+        return out

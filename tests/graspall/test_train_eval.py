@@ -178,6 +178,15 @@ def test_the_segmenter_maps_model_classes_onto_the_loops(arrays, tiny_dataset, t
     assert mask.shape == (48, 64) and mask.dtype == np.uint8
     assert seg.segment(Observation(rgb, np.full((48, 64), 1.8, np.float32), np.eye(3), np.eye(4), 0.0),
                        window=(8, 20, 40)).shape == (40, 40)  # the closer look: the window alone
+    # Its class probabilities are indexed by loop id too (a loop class the model lacks gets 0), sum to 1,
+    # and their argmax is the mask.
+    wider = ModelSegmenter(final, class_names=list(reversed(cats)) + ["apron"])
+    frame = Observation(np.random.default_rng(2).integers(0, 255, (48, 64, 3), dtype=np.uint8),
+                        np.full((48, 64), 1.8, np.float32), np.eye(3), np.eye(4), 0.0)
+    probs = wider.probabilities(frame, turns=2)
+    assert probs.shape == (len(cats) + 2, 48, 64) and np.all(probs[-1] == 0)
+    assert np.allclose(probs.sum(0), 1.0, atol=1e-5)
+    assert np.array_equal(probs.argmax(0), wider.segment(frame, turns=2))
     with pytest.raises(CheckpointError, match="no basket"):
         ModelSegmenter(final, class_names=cats[1:])
 
