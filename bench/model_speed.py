@@ -9,10 +9,14 @@ per model, and ``torch_turns`` and ``onnxruntime_turns``: one look of the grasp 
 the protocol's test-time turns as one batch; needs the deploy extra). ``--parts`` instead times each
 model's network part by part in torch (its top-level modules, one frame at the input size) and saves
 bench/results/model_speed_parts.json: where one architecture spends the time another does not.
+``--onnx-parts`` does the same in ONNX Runtime from its own profiler (each fused node's kernel time,
+by the top-level module its name comes from, and by operator type) and saves
+bench/results/model_speed_onnx_parts.json.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
 from collections import defaultdict
@@ -71,12 +75,53 @@ def part_times(model: torch.nn.Module, size: int, runs: int) -> dict[str, float]
     return {name: round(1000 * float(np.median(v)), 3) for name, v in samples.items()}
 
 
+def onnx_part_times(path: str | Path, size: int, runs: int, threads: int) -> dict[str, dict[str, float]]:
+    """Median milliseconds per frame that ONNX Runtime's profiler gives each part of an exported model: by
+    the top-level module a node's name starts with (``parts``; nodes outside any module are
+    "(between parts)") and by operator type (``operators``), plus the kernels' sum (``(all kernels)``);
+    one random frame of ``size``, the first ten runs left out as warm-up."""
+    import onnxruntime as ort
+    with tempfile.TemporaryDirectory() as tmp:
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads, opts.inter_op_num_threads = threads, 1
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # as OnnxModel runs it
+        opts.enable_profiling, opts.profile_file_prefix = True, str(Path(tmp) / "profile")
+        session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        rng = np.random.default_rng(0)
+        feeds = {i.name: rng.random((1, i.shape[1], size, size), dtype=np.float32) for i in session.get_inputs()}
+        for _ in range(runs + 10):
+            session.run(None, feeds)
+        events = json.loads(Path(session.end_profiling()).read_text())
+    frames = sorted((e["ts"], e["ts"] + e["dur"]) for e in events if e.get("name") == "model_run")[10:]
+    per_frame: list[dict[str, float]] = [defaultdict(float) for _ in frames]
+    starts = np.array([f[0] for f in frames])
+    for e in events:
+        if e.get("cat") != "Node" or not e["name"].endswith("_kernel_time"):
+            continue
+        i = int(np.searchsorted(starts, e["ts"], side="right")) - 1
+        if i < 0 or e["ts"] > frames[i][1]:
+            continue  # a warm-up run's node
+        name = e["name"].removesuffix("_kernel_time")
+        part = name.split("/")[1] if name.startswith("/") and name.count("/") > 1 else "(between parts)"
+        ms = e["dur"] / 1000.0
+        per_frame[i]["part " + part] += ms
+        per_frame[i]["op " + e["args"]["op_name"]] += ms
+        per_frame[i]["(all kernels)"] += ms
+    keys = sorted({k for f in per_frame for k in f})
+    median = {k: round(float(np.median([f.get(k, 0.0) for f in per_frame])), 3) for k in keys}
+    return {"parts": {k[5:]: v for k, v in median.items() if k.startswith("part ")},
+            "operators": {k[3:]: v for k, v in median.items() if k.startswith("op ")},
+            "(all kernels)": median.get("(all kernels)", 0.0)}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.model_speed", description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--runs", type=int, default=100)
     ap.add_argument("--parts", action="store_true", help="time each model's network part by part instead")
-    ap.add_argument("--out", help="default: bench/results/model_speed.json, with --parts model_speed_parts.json")
+    ap.add_argument("--onnx-parts", action="store_true", help="the same, exported, from ONNX Runtime's profiler")
+    ap.add_argument("--out", help="default: bench/results/model_speed.json, with --parts model_speed_parts.json, "
+                                  "with --onnx-parts model_speed_onnx_parts.json")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -88,6 +133,18 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name}: " + ", ".join(f"{k} {v}" for k, v in parts[name].items()), flush=True)
         report({"benchmark": "model_speed_parts", "threads": args.threads, "runs": args.runs,
                 "milliseconds": parts}, args.out or "bench/results/model_speed_parts.json")
+        return 0
+    if args.onnx_parts:
+        parts = {}
+        with tempfile.TemporaryDirectory() as tmp:
+            for name, path in CONFIGS.items():
+                cfg = load_config(ExperimentConfig, path).validate()
+                onnx_path = export_model(build_model(cfg.model).eval(), cfg, [], Path(tmp) / f"{name}.onnx")
+                parts[name] = onnx_part_times(onnx_path, cfg.model.input_size, args.runs, args.threads)
+                print(f"{name}: all kernels {parts[name]['(all kernels)']} ms; "
+                      + ", ".join(f"{k} {v}" for k, v in parts[name]["parts"].items()), flush=True)
+        report({"benchmark": "model_speed_onnx_parts", "threads": args.threads, "runs": args.runs,
+                "milliseconds": parts}, args.out or "bench/results/model_speed_onnx_parts.json")
         return 0
     args.out = args.out or "bench/results/model_speed.json"
     turns = TrialProtocol().segmentation_turns

@@ -1,7 +1,8 @@
-"""bench.model_speed --parts: every part that runs at inference is timed, and the model is left unhooked."""
+"""bench.model_speed --parts and --onnx-parts: every part that runs at inference is timed, in torch (the model left
+unhooked) and in ONNX Runtime."""
 from __future__ import annotations
 
-from bench.model_speed import CONFIGS, part_times
+from bench.model_speed import CONFIGS, onnx_part_times, part_times
 from graspall.config import load_config
 from graspall.model import build_model
 from graspall.model.config import ExperimentConfig
@@ -16,3 +17,16 @@ def test_the_parts_of_graspall_that_run_on_a_frame_are_timed_and_the_training_on
     assert not {"align_encoder", "align_decoder", "edge_decoder"} & set(times)  # training only
     assert all(v >= 0 for v in times.values())
     assert not any(m._forward_hooks or m._forward_pre_hooks for m in model.modules())
+
+
+def test_onnx_runtime_times_the_exported_graphs_parts_and_leaves_the_training_only_ones_out(tmp_path):
+    from dataclasses import replace
+    from graspall.export import export_model
+    cfg = load_config(ExperimentConfig, CONFIGS["graspall"]).validate()
+    cfg = replace(cfg, model=replace(cfg.model, input_size=32, width=4, heads=2, library_size=2))
+    path = export_model(build_model(cfg.model).eval(), cfg, [], tmp_path / "graspall.onnx")
+    times = onnx_part_times(path, 32, runs=3, threads=1)
+    assert {"decom", "lum_encoder", "str_encoder", "depth_encoder", "seg_decoder"} <= set(times["parts"])
+    assert not {"align_encoder", "align_decoder", "edge_decoder"} & set(times["parts"])  # not in the graph
+    assert "Conv" in times["operators"] and all(v >= 0 for v in times["parts"].values())
+    assert times["(all kernels)"] > 0
