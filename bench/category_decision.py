@@ -67,9 +67,11 @@ def decisions(pred: np.ndarray, depth: np.ndarray, K: np.ndarray, protocol: Tria
               look: Callable[[Window], np.ndarray],
               namer: Callable[[np.ndarray, int, int], np.ndarray | None] | None = None,
               to_loop: np.ndarray | None = None,
-              looks_m: tuple[float, ...] = LOOKS_M) -> tuple[tuple[int, int], dict] | None:
+              looks_m: tuple[float, ...] = LOOKS_M,
+              averaged: list[np.ndarray] | None = None) -> tuple[tuple[int, int], dict] | None:
     """The loop's grasp pixel on one predicted mask and each rule's class there; None when nothing is seen.
-    ``namer`` gives the namer's probabilities over its categories at a pixel, ``to_loop`` their loop ids."""
+    ``namer`` gives the namer's probabilities over its categories at a pixel, ``to_loop`` their loop ids;
+    ``averaged`` holds several models' class probability maps (loop ids) for the ensemble's vote."""
     def plan(radius_m: float, look_m: float = 0.0):
         return plan_grasp(pred, pred, depth, float(K[0, 0]), protocol.strategy, protocol.k, protocol.clearance_m,
                           radius_m, look_m, look)
@@ -81,11 +83,16 @@ def decisions(pred: np.ndarray, depth: np.ndarray, K: np.ndarray, protocol: Tria
     rules.setdefault(loop_rule(protocol), g.class_id)
     rules.update({f"closer look {s:g} m, instance {protocol.decision_radius_m:g} m":
                   plan(protocol.decision_radius_m, s).class_id for s in looks_m})
+    d = float(depth[g.v, g.u])
+    radius_px = protocol.decision_radius_m * float(K[0, 0]) / d if d > 0 else 0.0  # as plan_grasp turns it
+    if averaged:
+        c = averaged_vote(averaged, g.u, g.v, radius_px)
+        rules[f"averaged with {len(averaged) - 1} more"] = g.class_id if c is None else c
     if namer is not None:
         probs = namer(pred, g.u, g.v)
         if probs is not None:
             rules["namer"] = int(to_loop[int(np.argmax(probs))])
-            votes = instance_votes(pred, g.u, g.v, protocol.decision_radius_m * float(K[0, 0]) / float(depth[g.v, g.u]))
+            votes = instance_votes(pred, g.u, g.v, radius_px)
             votes = np.pad(votes, (0, max(0, int(to_loop.max()) + 1 - len(votes))))
             shares = votes[to_loop] / max(votes.sum(), 1)  # the vote's share per namer category
             rules["namer and vote, averaged"] = int(to_loop[int(np.argmax(probs + shares))])
@@ -139,12 +146,15 @@ def main(argv: list[str] | None = None) -> int:
             b = bin_of(lum, protocol.bins)
             # The segmenter reads only the frames; the camera pose does not enter the decision.
             obs = Observation(rgb, group.depth.astype(np.float32), K, np.eye(4), 0.0)
-            pred = segmenter.segment(obs, turns=turns)
+            logits = segmenter.logits(obs, turns=turns)
+            pred = segmenter.mask(logits)
+            averaged = ([segmenter.loop_probabilities(logits)] + [s.probabilities(obs, turns=turns) for s in others]
+                        if others and b is not None else None)
             def name(seen, u, v, obs=obs):
                 return namer.probabilities(obs, seen, u, v, turns)
             found = (decisions(pred, group.depth, K, protocol, lambda w, obs=obs: segmenter.segment(obs, w, turns),
                                name if namer else None, namer.to_loop if namer else None,
-                               () if args.no_closer_look else LOOKS_M)
+                               () if args.no_closer_look else LOOKS_M, averaged)
                      if b is not None else None)
             if found is None:
                 continue
@@ -152,11 +162,6 @@ def main(argv: list[str] | None = None) -> int:
             truth = int(group.semantic[v, u])
             if truth == 0:
                 continue
-            if others:
-                d = float(group.depth[v, u])
-                radius_px = protocol.decision_radius_m * float(K[0, 0]) / d if d > 0 else 0.0
-                c = averaged_vote([s.probabilities(obs, turns=turns) for s in [segmenter, *others]], u, v, radius_px)
-                rules[f"averaged with {len(others)} more"] = rules[rule] if c is None else c
             for name, c in rules.items():
                 for key in (labels[b], "all"):
                     right, n = counts[key].get(name, [0, 0])

@@ -29,7 +29,7 @@ import torch
 from bench.report import report
 from graspall.config import load_config
 from graspall.evaluate import flops, frames_per_second
-from graspall.export import OnnxModel, export_model
+from graspall.export import OnnxModel, export_model, session_options
 from graspall.model import build_model, count_parameters
 from graspall.model.config import ExperimentConfig
 from graspall.protocol import TrialProtocol
@@ -82,9 +82,7 @@ def onnx_part_times(path: str | Path, size: int, runs: int, threads: int) -> dic
     one random frame of ``size``, the first ten runs left out as warm-up."""
     import onnxruntime as ort
     with tempfile.TemporaryDirectory() as tmp:
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads, opts.inter_op_num_threads = threads, 1
-        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # as OnnxModel runs it
+        opts = session_options(threads)  # as the project runs a model, with the profiler on
         opts.enable_profiling, opts.profile_file_prefix = True, str(Path(tmp) / "profile")
         session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         rng = np.random.default_rng(0)
@@ -93,8 +91,9 @@ def onnx_part_times(path: str | Path, size: int, runs: int, threads: int) -> dic
             session.run(None, feeds)
         events = json.loads(Path(session.end_profiling()).read_text())
     frames = sorted((e["ts"], e["ts"] + e["dur"]) for e in events if e.get("name") == "model_run")[10:]
-    per_frame: list[dict[str, float]] = [defaultdict(float) for _ in frames]
     starts = np.array([f[0] for f in frames])
+    parts = [defaultdict(float) for _ in frames]  # per timed frame: part -> ms
+    operators = [defaultdict(float) for _ in frames]  # per timed frame: operator type -> ms
     for e in events:
         if e.get("cat") != "Node" or not e["name"].endswith("_kernel_time"):
             continue
@@ -103,15 +102,14 @@ def onnx_part_times(path: str | Path, size: int, runs: int, threads: int) -> dic
             continue  # a warm-up run's node
         name = e["name"].removesuffix("_kernel_time")
         part = name.split("/")[1] if name.startswith("/") and name.count("/") > 1 else "(between parts)"
-        ms = e["dur"] / 1000.0
-        per_frame[i]["part " + part] += ms
-        per_frame[i]["op " + e["args"]["op_name"]] += ms
-        per_frame[i]["(all kernels)"] += ms
-    keys = sorted({k for f in per_frame for k in f})
-    median = {k: round(float(np.median([f.get(k, 0.0) for f in per_frame])), 3) for k in keys}
-    return {"parts": {k[5:]: v for k, v in median.items() if k.startswith("part ")},
-            "operators": {k[3:]: v for k, v in median.items() if k.startswith("op ")},
-            "(all kernels)": median.get("(all kernels)", 0.0)}
+        parts[i][part] += e["dur"] / 1000.0
+        operators[i][e["args"]["op_name"]] += e["dur"] / 1000.0
+
+    def medians(tallies: list[dict[str, float]]) -> dict[str, float]:
+        return {k: round(float(np.median([t.get(k, 0.0) for t in tallies])), 3)
+                for k in sorted({k for t in tallies for k in t})}
+    return {"parts": medians(parts), "operators": medians(operators),
+            "(all kernels)": round(float(np.median([sum(t.values()) for t in parts])), 3) if frames else 0.0}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -81,20 +81,27 @@ def export(checkpoint: str | Path, out: str | Path) -> Path:
     return export_model(model, cfg, payload["categories"], out, int(payload.get("step", 0)), Path(checkpoint).name)
 
 
+def session_options(threads: int | None = None):
+    """ONNX Runtime's options as the project runs a model: ``threads`` intra-op threads (default: torch's), one
+    inter-op thread, no spin-waiting between runs (spinning threads fight torch's own, the resize and the mask
+    upsampling around the network, for the cores; off, a 256 x 256 frame's p90 drops from 28 to 8 ms)."""
+    _, ort = _deploy_modules()
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads or torch.get_num_threads()
+    opts.inter_op_num_threads = 1
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    return opts
+
+
 class OnnxModel:
     """An exported model run by ONNX Runtime, called like the torch model: (rgb, depth) tensors -> logits."""
 
     def __init__(self, path: str | Path, threads: int | None = None):
         _, ort = _deploy_modules()
         self.path = Path(path)
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = threads or torch.get_num_threads()
-        opts.inter_op_num_threads = 1
-        # No spin-waiting between runs: spinning threads fight torch's own (the resize and the mask
-        # upsampling around the network) for the cores; off, a 256 x 256 frame's p90 drops from 28 to 8 ms.
-        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         try:
-            self.session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
+            self.session = ort.InferenceSession(str(self.path), session_options(threads),
+                                                providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own types for a missing or corrupt file
             raise CheckpointError(f"{self.path}: not a loadable ONNX model ({type(exc).__name__}: {exc})") from exc
         self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)

@@ -83,8 +83,9 @@ class ModelSegmenter:
         self.to_loop = np.array([0] + [names.index(c) + 1 for c in self.categories], dtype=np.uint8)
         self.loop_classes = len(names)
 
-    def _logits(self, observation: Observation, window: Window | None, turns: int) -> torch.Tensor:
-        """(K, H, W) logits of the frame, or of ``window`` alone (the closer look) at the network's input size."""
+    def logits(self, observation: Observation, window: Window | None = None, turns: int = 1) -> torch.Tensor:
+        """(K, H, W) logits in the model's class order, of the frame or of ``window`` alone (the closer look) at
+        the network's input size; ``mask`` and ``loop_probabilities`` read them in the loop's class ids."""
         rgb, depth = observation.rgb, observation.depth
         if window is not None:
             r0, c0, side = window
@@ -92,14 +93,22 @@ class ModelSegmenter:
         return predict_logits(self.model, [rgb], [depth], self.cfg.model.input_size,
                               self.cfg.model.depth_scale_m, self.depth_enhance, turns)[0]
 
-    def segment(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
-        return self.to_loop[self._logits(observation, window, turns).argmax(0).numpy()]
+    def mask(self, logits: torch.Tensor) -> np.ndarray:
+        """The (H, W) loop class-id mask of ``logits``."""
+        return self.to_loop[logits.argmax(0).numpy()]
 
-    def probabilities(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
-        """(L + 1, H, W) float32 class probabilities indexed by loop class id (0 background; a loop class this
-        model does not predict has 0), so models with different class lists can be averaged; their argmax is
-        ``segment``'s mask (but for exact ties)."""
-        probs = self._logits(observation, window, turns).softmax(0).numpy()
+    def loop_probabilities(self, logits: torch.Tensor) -> np.ndarray:
+        """(L + 1, H, W) float32 class probabilities of ``logits`` indexed by loop class id (0 background; a loop
+        class this model does not predict has 0), so models with different class lists can be averaged; their
+        argmax is ``mask``'s (but for exact ties)."""
+        probs = logits.softmax(0).numpy()
         out = np.zeros((self.loop_classes + 1, *probs.shape[1:]), np.float32)
         out[self.to_loop] = probs
         return out
+
+    def segment(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
+        return self.mask(self.logits(observation, window, turns))
+
+    def probabilities(self, observation: Observation, window: Window | None = None, turns: int = 1) -> np.ndarray:
+        """``loop_probabilities`` of the frame (or ``window``)."""
+        return self.loop_probabilities(self.logits(observation, window, turns))
