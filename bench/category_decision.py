@@ -26,7 +26,7 @@ import numpy as np
 from bench.report import report
 from graspall import DEFAULT_CHECKPOINT
 from graspall.config import ConfigError
-from graspall.dataset import MiggDataset
+from graspall.dataset import DatasetError, MiggDataset
 from graspall.grasp import Window, instance_class, instance_votes, plan_grasp
 from graspall.namer import Namer
 from graspall.hal import Observation
@@ -112,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.category_decision", description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT)
     ap.add_argument("--data", default="data/cell_val", help="dataset folder (default: the cell's validation set)")
+    ap.add_argument("--every", type=int, default=1, help="only every k-th scene of --data, the first kept (e.g. "
+                                                          "--data data/cell --every 19: 100 of the training scenes)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--turns", type=int, help="test-time turns of the segmentation (default: the protocol's, "
                                                f"{TrialProtocol().segmentation_turns})")
@@ -132,6 +134,11 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"error: --turns: {exc}", file=sys.stderr)
         return 2
+    try:
+        scenes = MiggDataset(args.data, "all", every=args.every)
+    except DatasetError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     turns = protocol.segmentation_turns
     labels = [bin_label(protocol.bins, i) for i in range(len(protocol.bins))]
     counts: dict[str, dict[str, list[int]]] = {b: {} for b in labels + ["all"]}
@@ -139,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     by_share = {_band(lo): [0, 0] for lo, _ in SHOWN_BANDS}  # the loop's rule: [right, looks] per shown share
     names = ["background"] + segmenter.categories
     confusion: dict[str, dict[str, int]] = {}  # the loop's rule: true category -> decided category -> looks
-    for group in MiggDataset(args.data, "all").groups():
+    for group in scenes.groups():
         K = np.array(group.meta["camera"]["intrinsics"])
         shares = {g["instance_id"]: shown_share(group, g["instance_id"], K) for g in group.meta["garments"]}
         for rgb, lum in zip(group.rgb, group.luminance):
@@ -176,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     table = {b: {name: {"correct": r, "looks": n, "accuracy": round(r / n, 4) if n else None}
                  for name, (r, n) in rules.items()} for b, rules in counts.items()}
     report({"benchmark": "category_decision", "checkpoint": args.checkpoint, "namer": args.namer,
-            "averaged_with": args.average, "data": args.data,
+            "averaged_with": args.average, "data": args.data, "every": args.every, "scenes": len(scenes.scenes),
             "clearance_m": protocol.clearance_m, "k": protocol.k, "segmentation_turns": protocol.segmentation_turns,
             "per_bin": table,
             "loop_rule_by_shown_share": {band: {"correct": r, "looks": n, "accuracy": round(r / n, 4) if n else None,

@@ -191,9 +191,13 @@ def _read(path: Path, flags: int) -> np.ndarray:
 class MiggDataset:
     """Reader over a dataset folder: scenes of a split, images by flat index, or whole groups."""
 
-    def __init__(self, root: str | Path, split: str = "all"):
+    def __init__(self, root: str | Path, split: str = "all", every: int = 1):
+        """``every``: only every ``every``-th scene of the split, the first kept (a sample of a large
+        split, e.g. the training scenes a model is scored on to see how well it fits them)."""
         if split not in SPLITS:
             raise DatasetError(f"unknown split '{split}'; allowed: {list(SPLITS)}")
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise DatasetError(f"every: expected a whole number >= 1 (every k-th scene), got {every!r}")
         self.root = Path(root)
         header = read_header(self.root)
         manifest_path = self.root / "manifest.json"
@@ -202,7 +206,7 @@ class MiggDataset:
         manifest = json.loads(manifest_path.read_text())
         self.categories: list[str] = header["categories"]
         self.split = split
-        self.scenes: list[dict] = [m for m in manifest["scenes"] if split == "all" or m["split"] == split]
+        self.scenes: list[dict] = [m for m in manifest["scenes"] if split == "all" or m["split"] == split][::every]
         self._index = [(si, lvl) for si, m in enumerate(self.scenes) for lvl in range(len(m["images"]))]
 
     def __len__(self) -> int:

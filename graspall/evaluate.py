@@ -127,16 +127,17 @@ def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int =
 # --- evaluation ------------------------------------------------------------------------------------
 def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corruptions: bool = True,
              fps_runs: int = 50, batch: int = 16, bins=LUMINANCE_BINS,
-             depth_enhance: bool | None = None, turns: int = 1) -> tuple[dict, dict]:
+             depth_enhance: bool | None = None, turns: int = 1, every: int = 1) -> tuple[dict, dict]:
     """Scores for the report, and the raw material of the figures (one group's predictions) and of
     paired comparisons (``scene_confusions``: per bin name and "all", each scene's (K, K) confusion).
 
     ``bins``: (low, high) luminance ranges for ``miou_by_luminance`` (default: the paper's Table 1 bins).
     ``depth_enhance``: TSD-En on the depth frames, overriding the checkpoint's own setting (None: as it says).
-    ``turns``: test-time turns of each frame averaged (``graspall.segmenter.predict_logits``; 1: the model alone)."""
+    ``turns``: test-time turns of each frame averaged (``graspall.segmenter.predict_logits``; 1: the model alone).
+    ``every``: score only every ``every``-th scene of the split (``MiggDataset``)."""
     model, cfg, payload = load_predictor(checkpoint)
     enhance = cfg.train.depth_enhance if depth_enhance is None else depth_enhance
-    ds = MiggDataset(data, split)
+    ds = MiggDataset(data, split, every=every)
     if not ds.scenes:
         raise DatasetError(f"{data}: split '{split}' has no scenes")
     if ds.categories != payload["categories"]:
@@ -191,7 +192,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
     result = {
         "checkpoint": str(checkpoint), "architecture": cfg.model.architecture, "step": payload["step"],
         "depth_enhance": enhance, "turns": turns,
-        "data": str(data), "split": split, "images": n_images, "scenes": len(ds.scenes),
+        "data": str(data), "split": split, "every": every, "images": n_images, "scenes": len(ds.scenes),
         "miou": round(100 * miou(total), 2),
         "miou_by_luminance": {name: (round(100 * miou(c), 2) if c.sum() else None) for name, c in per_bin.items()},
         "miou_ci95": scene_interval(scenes["all"]),
@@ -236,6 +237,7 @@ def markdown(result: dict) -> str:
     bins = list(result["miou_by_luminance"])
     lines = [f"# {result['architecture']} ({Path(result['checkpoint']).name}, step {result['step']}) on "
              f"{result['data']} [{result['split']}]"
+             + (f", one scene in {result['every']} ({result['scenes']} scenes)" if result.get("every", 1) > 1 else "")
              + (f", averaged over {result['turns']} test-time turns" if result.get("turns", 1) > 1 else ""), "",
              "| luminance | " + " | ".join(bins) + " | all |", "|---" * (len(bins) + 2) + "|",
              "| mIoU (%) | " + " | ".join("-" if result["miou_by_luminance"][b] is None else f"{result['miou_by_luminance'][b]:.1f}"
@@ -329,11 +331,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--turns", type=int, default=1, help="average each frame's segmentation over this many of its "
                                                         "eight right-angle turns and mirrors (the loop's "
                                                         "protocol.segmentation_turns; default 1: the model alone)")
+    p.add_argument("--every", type=int, default=1, help="score only every k-th scene of the split, the first kept "
+                                                         "(e.g. --data data/cell --split train --every 19: 100 of the "
+                                                         "training scenes, to see how well a model fits them)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     try:
         result, extra = evaluate(args.checkpoint, args.data, args.split, not args.no_corruptions, args.fps_runs,
-                                 turns=args.turns)
+                                 turns=args.turns, every=args.every)
     except (CheckpointError, DatasetError, ConfigError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -45,10 +45,15 @@ def test_the_training_candidates_are_the_shipped_model_trained_otherwise():
         assert model_fields(CONFIGS / f"models/{name}.yaml") == shipped, name
     patch = model_fields(CONFIGS / "models/graspall_patch.yaml")  # the frames unscaled: the input size alone differs
     assert {k: v for k, v in patch.items() if shipped[k] != v} == {"input_size": 256}
+    wider = model_fields(CONFIGS / "models/graspall_width24.yaml")  # the width alone, at the ablations' quarter budget
+    assert {k: v for k, v in wider.items() if shipped[k] != v} == {"width": 24}
+    shipped_train = load_config(ExperimentConfig, CONFIGS / "graspall.yaml").validate().train
+    wider_train = load_config(ExperimentConfig, CONFIGS / "models/graspall_width24.yaml").validate().train
+    assert dataclasses.replace(wider_train, steps=shipped_train.steps) == shipped_train and wider_train.steps * 4 == shipped_train.steps
 
 
 def test_every_shipped_model_config_builds():
     paths = [CONFIGS / "graspall.yaml", *sorted((CONFIGS / "models").glob("*.yaml"))]
-    assert len(paths) == 13
+    assert len(paths) == 14
     for path in paths:
         build_model(load_config(ExperimentConfig, path).validate().model)

@@ -76,6 +76,16 @@ def test_split_is_reproducible_and_stable_under_extension():
     assert [split_of(1, i, 0.15) for i in range(200)] != first  # the seed matters
 
 
+def test_every_kth_scene_keeps_the_first_and_a_bad_stride_is_refused(small_dataset):
+    out, _ = small_dataset
+    every = MiggDataset(out, "all").scenes
+    assert [m["index"] for m in MiggDataset(out, "all", every=2).scenes] == [m["index"] for m in every[::2]]
+    assert len(MiggDataset(out, "all", every=2)) == sum(len(m["images"]) for m in every[::2])
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(DatasetError, match="every: expected a whole number >= 1"):
+            MiggDataset(out, "all", every=bad)
+
+
 def test_unknown_split_and_missing_folder(tmp_path, small_dataset):
     with pytest.raises(DatasetError, match="unknown split 'val'"):
         MiggDataset(small_dataset[0], "val")
