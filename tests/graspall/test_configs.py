@@ -49,7 +49,8 @@ def test_the_training_candidates_are_the_shipped_model_trained_otherwise():
     assert {k: v for k, v in wider.items() if shipped[k] != v} == {"width": 24}
     shipped_train = load_config(ExperimentConfig, CONFIGS / "graspall.yaml").validate().train
     wider_train = load_config(ExperimentConfig, CONFIGS / "models/graspall_width24.yaml").validate().train
-    assert dataclasses.replace(wider_train, steps=shipped_train.steps) == shipped_train and wider_train.steps * 4 == shipped_train.steps
+    assert wider_train.steps * 4 == shipped_train.steps
+    assert dataclasses.replace(wider_train, steps=shipped_train.steps) == shipped_train
 
 
 def test_every_shipped_model_config_builds():
