@@ -20,6 +20,13 @@ def model_fields(path: Path) -> dict:
     return dataclasses.asdict(load_config(ExperimentConfig, path).validate().model)
 
 
+def assert_trains_as_the_shipped_model_at_a_quarter_of_its_steps(path: Path) -> None:
+    shipped = load_config(ExperimentConfig, CONFIGS / "graspall.yaml").validate().train
+    other = load_config(ExperimentConfig, path).validate().train
+    assert other.steps * 4 == shipped.steps
+    assert dataclasses.replace(other, steps=shipped.steps) == shipped
+
+
 @pytest.mark.parametrize("name", sorted(ABLATIONS))
 def test_each_ablation_switches_off_exactly_its_part(name):
     full, ablated = model_fields(CONFIGS / "graspall.yaml"), model_fields(CONFIGS / f"models/ablation_{name}.yaml")
@@ -28,10 +35,7 @@ def test_each_ablation_switches_off_exactly_its_part(name):
 
 @pytest.mark.parametrize("name", sorted(ABLATIONS))
 def test_each_ablation_trains_as_the_shipped_model_at_a_quarter_of_its_steps(name):
-    shipped = load_config(ExperimentConfig, CONFIGS / "graspall.yaml").validate().train
-    ablated = load_config(ExperimentConfig, CONFIGS / f"models/ablation_{name}.yaml").validate().train
-    assert ablated.steps * 4 == shipped.steps
-    assert dataclasses.replace(ablated, steps=shipped.steps) == shipped
+    assert_trains_as_the_shipped_model_at_a_quarter_of_its_steps(CONFIGS / f"models/ablation_{name}.yaml")
 
 
 def test_the_paper_model_differs_from_the_shipped_one_in_depth_skips_alone():
@@ -47,10 +51,7 @@ def test_the_training_candidates_are_the_shipped_model_trained_otherwise():
     assert {k: v for k, v in patch.items() if shipped[k] != v} == {"input_size": 256}
     wider = model_fields(CONFIGS / "models/graspall_width24.yaml")  # the width alone, at the ablations' quarter budget
     assert {k: v for k, v in wider.items() if shipped[k] != v} == {"width": 24}
-    shipped_train = load_config(ExperimentConfig, CONFIGS / "graspall.yaml").validate().train
-    wider_train = load_config(ExperimentConfig, CONFIGS / "models/graspall_width24.yaml").validate().train
-    assert wider_train.steps * 4 == shipped_train.steps
-    assert dataclasses.replace(wider_train, steps=shipped_train.steps) == shipped_train
+    assert_trains_as_the_shipped_model_at_a_quarter_of_its_steps(CONFIGS / "models/graspall_width24.yaml")
 
 
 def test_every_shipped_model_config_builds():
