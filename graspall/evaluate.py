@@ -76,6 +76,27 @@ def scene_interval(per_scene: np.ndarray, resamples: int = 1000, seed: int = 0) 
     return [round(100 * float(lo), 2), round(100 * float(hi), 2)]
 
 
+def paired_difference(new: np.ndarray, old: np.ndarray, resamples: int = 1000, seed: int = 0) -> dict | None:
+    """mIoU of ``new`` minus ``old`` (points) on the same scenes, with a 95% interval from resampling the
+    scenes together; both are (S, K, K) per-scene confusions of two models on one split.
+
+    Pairing removes what the scenes share (a hard scene is hard for both), so the difference's interval is
+    far narrower than the two models' intervals side by side. None when no scene has pixels."""
+    if new.shape != old.shape:
+        raise ValueError(f"paired scores need the same scenes and classes: {new.shape} against {old.shape}")
+    keep = scenes_with_pixels(new + old)
+    new, old = new[keep], old[keep]
+    if len(new) == 0:
+        return None
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(new), size=(resamples, len(new)))
+    diffs = np.array([miou(new[p].sum(axis=0)) - miou(old[p].sum(axis=0)) for p in picks])
+    lo, hi = np.percentile(diffs, [2.5, 97.5])
+    return {"difference": round(100 * (miou(new.sum(axis=0)) - miou(old.sum(axis=0))), 2),
+            "difference_ci95": [round(100 * float(lo), 2), round(100 * float(hi), 2)],
+            "resamples_new_ahead": round(float(np.mean(diffs > 0)), 3), "scenes": int(len(new))}
+
+
 def bin_name(lo: float, hi: float) -> str:
     return f">{lo:g}" if hi >= 256 else f"{lo:g}-{hi:g}"
 
@@ -222,8 +243,11 @@ def _size_of(model, size: int) -> dict:
 
 
 def interval_text(ci: list[float] | None) -> str:
-    """A 95% interval as the reports print it ("39.7-44.4"), "-" where there is none."""
-    return "-" if ci is None else f"{ci[0]:.1f}-{ci[1]:.1f}"
+    """A 95% interval as the reports print it ("39.7-44.4"; "-0.8 to 6.1" when a bound is negative, as a
+    paired difference's may be), "-" where there is none."""
+    if ci is None:
+        return "-"
+    return f"{ci[0]:.1f} to {ci[1]:.1f}" if min(ci) < 0 else f"{ci[0]:.1f}-{ci[1]:.1f}"
 
 
 def _size_line(result: dict) -> str:

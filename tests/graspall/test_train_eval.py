@@ -168,6 +168,23 @@ def test_scene_intervals_widen_with_disagreeing_scenes_and_vanish_with_agreeing_
     assert scene_interval(np.zeros((3, 2, 2), np.int64)) is None
 
 
+def test_a_paired_difference_sees_a_small_lead_that_the_two_models_intervals_side_by_side_hide():
+    from graspall.evaluate import paired_difference, scene_interval
+    # Scenes from easy to hard; on each the new model turns 3 of the old one's 100 wrong pixels right.
+    old = np.stack([np.array([[100 + 20 * s, 100 - 10 * s], [100 - 10 * s, 100 + 20 * s]], np.int64) for s in range(8)])
+    new = old + np.array([[3, -3], [-3, 3]], np.int64)
+    lo, hi = paired_difference(new, old)["difference_ci95"]
+    assert 0 < lo <= hi  # the lead is certain when the scenes are paired ...
+    assert scene_interval(new)[0] < scene_interval(old)[1]  # ... though the side-by-side intervals overlap
+    same = paired_difference(old, old)
+    assert same["difference"] == 0 and same["difference_ci95"] == [0.0, 0.0] and same["resamples_new_ahead"] == 0
+    assert paired_difference(np.zeros((3, 2, 2), np.int64), np.zeros((3, 2, 2), np.int64)) is None
+    with pytest.raises(ValueError, match="same scenes"):
+        paired_difference(new[:4], old)
+    from graspall.evaluate import interval_text
+    assert interval_text([1.1, 6.3]) == "1.1-6.3" and interval_text([-0.8, 6.1]) == "-0.8 to 6.1"  # no "-0.8-6.1"
+
+
 def test_the_segmenter_maps_model_classes_onto_the_loops(arrays, tiny_dataset, tmp_path):
     final = train(small_experiment(5), arrays, tmp_path / "run", progress=False)
     cats = arrays.categories

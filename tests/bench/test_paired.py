@@ -1,0 +1,40 @@
+"""bench.paired scores two checkpoints on the same scenes: a model against itself differs by nothing; bad input is an error."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from bench.paired import compare, main
+from graspall.data import load_groups
+from graspall.model.config import ExperimentConfig, ModelConfig, TrainConfig
+from graspall.train import train
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tiny_dataset, tmp_path_factory):
+    arrays = load_groups(tiny_dataset, "train", 32, 0.1, (50, 150), progress=False)
+    cfg = ExperimentConfig(model=ModelConfig(input_size=32, width=4, heads=2, library_size=2),
+                           train=TrainConfig(steps=3, batch_size=8, checkpoint_every=3, log_every=3, threads=1))
+    return train(cfg, arrays, tmp_path_factory.mktemp("paired_run"), progress=False)
+
+
+def test_a_model_against_itself_differs_by_nothing_in_every_bin(tiny_checkpoint, tiny_dataset):
+    result = compare(str(tiny_checkpoint), str(tiny_checkpoint), str(tiny_dataset), "all")
+    rows = result["by_luminance"]
+    assert "all" in rows and len(rows) >= 2  # overall and at least one luminance bin with frames
+    for row in rows.values():
+        assert row["new"] == row["old"] and row["difference"] == 0 and row["difference_ci95"] == [0.0, 0.0]
+
+
+def test_the_command_saves_its_table_and_refuses_a_missing_checkpoint_naming_it(tiny_checkpoint, tiny_dataset,
+                                                                                tmp_path, capsys):
+    out = tmp_path / "paired.json"
+    assert main(["--checkpoint", str(tiny_checkpoint), "--against", str(tiny_checkpoint), "--data", str(tiny_dataset),
+                 "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["by_luminance"]["all"]["scenes"] == 6
+    assert "new - old" in capsys.readouterr().out
+    missing = tmp_path / "nowhere.pt"
+    assert main(["--checkpoint", str(missing), "--against", str(tiny_checkpoint), "--data", str(tiny_dataset),
+                 "--out", str(tmp_path / "x.json")]) == 2
+    assert "nowhere.pt" in capsys.readouterr().err and not (tmp_path / "x.json").exists()
