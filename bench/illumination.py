@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from bench.report import line_plot, save_plot
 from graspall.config import ConfigError, load_config, project_path, require, to_dict
 from graspall.dataset import DatasetError, atomic_write_bytes, atomic_write_json
 from graspall.grasp import STRATEGIES
@@ -365,10 +366,7 @@ def markdown(summary: dict, command: str, machine: str, trial_s: float) -> str:
 
 # --- the plots ----------------------------------------------------------------------------------------
 def plot_lines(summary: dict, path: Path, what: str) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(5.6, 3.6))
+    fig, ax = line_plot((5.6, 3.6))
     centres = [np.mean([float(x) for x in b.split("-")]) for b in summary["bins"]]
     for n, m in summary["methods"].items():
         style = {"marker": "o", "linewidth": 2.5 if n == next(iter(summary["methods"])) else 1.2, "label": n}
@@ -379,15 +377,10 @@ def plot_lines(summary: dict, path: Path, what: str) -> None:
         elif what == "miou" and m["strategy"] == "depth-optimal":
             v = m["segmentation"]["miou_by_luminance"]
             ax.plot(centres, [v.get(b) if v.get(b) is not None else np.nan for b in summary["bins"]], **style)
-    ax.set_xlabel("luminance of the input (bin centre, mean grey level)")
-    ax.set_ylabel("grasp success (%)" if what == "success" else "mIoU (%)")
-    ax.set_title("Closed-loop grasp success across lighting" if what == "success" else "Segmentation across lighting")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_plot(fig, ax, path, "luminance of the input (bin centre, mean grey level)",
+              "grasp success (%)" if what == "success" else "mIoU (%)",
+              "Closed-loop grasp success across lighting" if what == "success" else "Segmentation across lighting",
+              legend_size=7, dpi=110)
 
 
 def scene_figure(cfg: BenchmarkConfig, path: Path) -> list[float]:

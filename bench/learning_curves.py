@@ -14,7 +14,7 @@ import csv
 import statistics
 from pathlib import Path
 
-from bench.report import report
+from bench.report import line_plot, report, save_plot
 
 
 def read_curve(path: str | Path) -> dict:
@@ -63,21 +63,11 @@ def _number(log: Path, line: int, row: dict, field: str, kind: type) -> int | fl
 
 
 def plot(curves: dict[str, dict], path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    fig, ax = line_plot((6.4, 3.6))
     for name, curve in curves.items():
         ax.plot(curve["steps"], curve["val_miou"], marker="o", markersize=2.5, linewidth=1.2, label=name)
-    ax.set_xlabel("training step (batches of the run's batch size)")
-    ax.set_ylabel("validation mIoU (%)")
-    ax.set_title("Learning curves (before recalibration)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_plot(fig, ax, path, "training step (batches of the run's batch size)", "validation mIoU (%)",
+              "Learning curves (before recalibration)")
 
 
 def parse_run(text: str) -> tuple[str, str]:

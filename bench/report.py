@@ -1,4 +1,5 @@
-"""How every benchmark reports: print the result as JSON and save it atomically, with the machine it ran on."""
+"""How every benchmark reports: print the result as JSON and save it atomically, with the machine it ran on;
+and its line plots, labelled and saved one way."""
 from __future__ import annotations
 
 import json
@@ -15,3 +16,25 @@ def report(result: dict, out: str | Path) -> dict:
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(Path(out), result)
     return result
+
+
+def line_plot(figsize: tuple[float, float] = (6.0, 3.6)):
+    """A matplotlib figure and axes on the file-only backend (benchmarks run headless)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt.subplots(figsize=figsize)
+
+
+def save_plot(fig, ax, path: Path, xlabel: str, ylabel: str, title: str, legend_size: int = 8, dpi: int = 120) -> None:
+    """Label, grid and legend the axes, write the figure to ``path`` (its folder made) and free it."""
+    import matplotlib.pyplot as plt
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=legend_size)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)

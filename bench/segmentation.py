@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bench.report import report
+from bench.report import line_plot, report, save_plot
 from graspall.evaluate import evaluate, interval_text
 
 
@@ -56,23 +56,13 @@ def table(results: dict[str, dict]) -> str:
 
 
 def plot(results: dict[str, dict], path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 3.6))
+    fig, ax = line_plot((6, 3.6))
     for name, r in results.items():
         bins = [b for b, v in r["miou_by_luminance"].items() if v is not None]
         ax.plot(bins, [r["miou_by_luminance"][b] for b in bins], marker="o", label=name,
                 linewidth=2.5 if name == "graspall" else 1.2)
-    ax.set_xlabel("luminance of the input (mean grey level)")
-    ax.set_ylabel("mIoU (%)")
-    ax.set_title("Segmentation across illumination (test split)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_plot(fig, ax, path, "luminance of the input (mean grey level)", "mIoU (%)",
+              "Segmentation across illumination (test split)")
 
 
 def main(argv: list[str] | None = None) -> int:
