@@ -88,10 +88,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"each run needs its own name; given {names}")
     try:
         curves = {name: read_curve(path) for name, path in args.runs}
-    except ValueError as exc:
+        plot(curves, Path(args.plot))
+        report({"benchmark": "learning_curves", "runs": curves}, args.out)
+    except (ValueError, OSError) as exc:  # a bad log, or an unwritable --plot / --out
         ap.exit(2, f"error: {exc}\n")
-    plot(curves, Path(args.plot))
-    report({"benchmark": "learning_curves", "runs": curves}, args.out)
     return 0
 
 

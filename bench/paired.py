@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from bench.report import report
 from graspall.config import ConfigError
-from graspall.dataset import DatasetError
+from graspall.dataset import DatasetError, check_writable
 from graspall.evaluate import evaluate, interval_text, paired_difference
 from graspall.model import CheckpointError
 
@@ -56,8 +57,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="bench/results/paired.json")
     args = ap.parse_args(argv)
     try:
+        check_writable(Path(args.out).parent, "--out")  # before the scoring: an unwritable --out must not cost it
         result = compare(args.checkpoint, args.against, args.data, args.split, args.turns, args.every)
-    except (ConfigError, CheckpointError, DatasetError, ValueError) as exc:
+    except (ConfigError, CheckpointError, DatasetError, ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(table(result))

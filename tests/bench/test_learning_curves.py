@@ -52,3 +52,6 @@ def test_the_command_writes_the_curves_and_their_plot_and_a_missing_run_is_an_er
     with pytest.raises(SystemExit) as stopped:
         main([f"gone={tmp_path / 'nowhere'}", "--out", str(out), "--plot", str(png)])
     assert stopped.value.code == 2 and "nowhere" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stopped:  # an unwritable plot: an error, not a traceback
+        main([f"short={run}", "--out", str(out), "--plot", str(out / "curves.png")])
+    assert stopped.value.code == 2 and "curves.json" in capsys.readouterr().err

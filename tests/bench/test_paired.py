@@ -38,3 +38,14 @@ def test_the_command_saves_its_table_and_refuses_a_missing_checkpoint_naming_it(
     assert main(["--checkpoint", str(missing), "--against", str(tiny_checkpoint), "--data", str(tiny_dataset),
                  "--out", str(tmp_path / "x.json")]) == 2
     assert "nowhere.pt" in capsys.readouterr().err and not (tmp_path / "x.json").exists()
+
+
+def test_an_unwritable_out_or_a_bad_stride_is_refused_before_any_scoring(tiny_checkpoint, tiny_dataset, tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["--checkpoint", str(tiny_checkpoint), "--against", str(tiny_checkpoint), "--data", str(tiny_dataset),
+                 "--out", str(blocker / "paired.json")]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert main(["--checkpoint", str(tiny_checkpoint), "--against", str(tiny_checkpoint), "--data", str(tiny_dataset),
+                 "--every", "0", "--out", str(tmp_path / "p.json")]) == 2
+    assert "every" in capsys.readouterr().err and not (tmp_path / "p.json").exists()
