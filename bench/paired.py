@@ -20,19 +20,15 @@ from graspall.model import CheckpointError
 
 def compare(new: str, old: str, data: str, split: str = "all", turns: int = 1, every: int = 1) -> dict:
     """Both checkpoints' mIoU and the paired difference, per bin name and "all"."""
-    scores = {}
-    for role, checkpoint in (("new", new), ("old", old)):
-        result, raw = evaluate(checkpoint, data, split, corruptions=False, fps_runs=1, turns=turns, every=every)
-        scores[role] = (result, raw["scene_confusions"])
-    (new_result, new_scenes), (old_result, old_scenes) = scores["new"], scores["old"]
+    (new_result, new_raw), (old_result, old_raw) = (
+        evaluate(checkpoint, data, split, corruptions=False, fps_runs=1, turns=turns, every=every)
+        for checkpoint in (new, old))
+    bin_miou = lambda result, name: result["miou"] if name == "all" else result["miou_by_luminance"][name]  # noqa: E731
     rows = {}
-    for name in new_scenes:
-        diff = paired_difference(new_scenes[name], old_scenes[name])
-        if diff is None:
-            continue
-        new_miou = new_result["miou"] if name == "all" else new_result["miou_by_luminance"][name]
-        old_miou = old_result["miou"] if name == "all" else old_result["miou_by_luminance"][name]
-        rows[name] = {"new": new_miou, "old": old_miou, **diff}
+    for name, new_scenes in new_raw["scene_confusions"].items():
+        diff = paired_difference(new_scenes, old_raw["scene_confusions"][name])
+        if diff is not None:
+            rows[name] = {"new": bin_miou(new_result, name), "old": bin_miou(old_result, name), **diff}
     return {"benchmark": "paired", "new": new, "old": old, "data": data, "split": split, "turns": turns,
             "every": every, "by_luminance": rows}
 

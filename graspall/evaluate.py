@@ -69,10 +69,17 @@ def scene_interval(per_scene: np.ndarray, resamples: int = 1000, seed: int = 0) 
     per_scene = per_scene[scenes_with_pixels(per_scene)]
     if len(per_scene) == 0:
         return None
-    rng = np.random.default_rng(seed)
-    picks = rng.integers(0, len(per_scene), size=(resamples, len(per_scene)))
-    scores = [miou(per_scene[p].sum(axis=0)) for p in picks]
-    lo, hi = np.percentile(scores, [2.5, 97.5])
+    return _percent_interval([miou(per_scene[p].sum(axis=0)) for p in _scene_resamples(len(per_scene), resamples, seed)])
+
+
+def _scene_resamples(scenes: int, resamples: int, seed: int) -> np.ndarray:
+    """(resamples, scenes) indices drawn with replacement: the resampled splits behind every interval here."""
+    return np.random.default_rng(seed).integers(0, scenes, size=(resamples, scenes))
+
+
+def _percent_interval(values) -> list[float]:
+    """The central 95% of ``values`` (fractions) as [low, high] in percent."""
+    lo, hi = np.percentile(values, [2.5, 97.5])
     return [round(100 * float(lo), 2), round(100 * float(hi), 2)]
 
 
@@ -88,12 +95,10 @@ def paired_difference(new: np.ndarray, old: np.ndarray, resamples: int = 1000, s
     new, old = new[keep], old[keep]
     if len(new) == 0:
         return None
-    rng = np.random.default_rng(seed)
-    picks = rng.integers(0, len(new), size=(resamples, len(new)))
-    diffs = np.array([miou(new[p].sum(axis=0)) - miou(old[p].sum(axis=0)) for p in picks])
-    lo, hi = np.percentile(diffs, [2.5, 97.5])
+    diffs = np.array([miou(new[p].sum(axis=0)) - miou(old[p].sum(axis=0))
+                      for p in _scene_resamples(len(new), resamples, seed)])
     return {"difference": round(100 * (miou(new.sum(axis=0)) - miou(old.sum(axis=0))), 2),
-            "difference_ci95": [round(100 * float(lo), 2), round(100 * float(hi), 2)],
+            "difference_ci95": _percent_interval(diffs),
             "resamples_new_ahead": round(float(np.mean(diffs > 0)), 3), "scenes": int(len(new))}
 
 

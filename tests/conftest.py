@@ -7,10 +7,18 @@ from pathlib import Path
 
 import pytest
 
+from graspall.model.config import ExperimentConfig, ModelConfig, TrainConfig
 from sim.config import SimConfig, load_sim_config, validate
 
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def small_experiment(steps: int, **model) -> ExperimentConfig:
+    """A GraspALL that trains in seconds on the tiny dataset (32 px input, width 4), for the model tests."""
+    m = ModelConfig(**{"input_size": 32, "width": 4, "heads": 2, "library_size": 2, **model})
+    return ExperimentConfig(model=m, train=TrainConfig(steps=steps, batch_size=8, lr=3e-3, checkpoint_every=5,
+                                                       log_every=5, threads=1))
 
 
 def tiny_config(**scene) -> SimConfig:

@@ -7,16 +7,14 @@ import pytest
 
 from bench.paired import compare, main
 from graspall.data import load_groups
-from graspall.model.config import ExperimentConfig, ModelConfig, TrainConfig
 from graspall.train import train
+from tests.conftest import small_experiment
 
 
 @pytest.fixture(scope="module")
 def tiny_checkpoint(tiny_dataset, tmp_path_factory):
     arrays = load_groups(tiny_dataset, "train", 32, 0.1, (50, 150), progress=False)
-    cfg = ExperimentConfig(model=ModelConfig(input_size=32, width=4, heads=2, library_size=2),
-                           train=TrainConfig(steps=3, batch_size=8, checkpoint_every=3, log_every=3, threads=1))
-    return train(cfg, arrays, tmp_path_factory.mktemp("paired_run"), progress=False)
+    return train(small_experiment(5), arrays, tmp_path_factory.mktemp("paired_run"), progress=False)
 
 
 def test_a_model_against_itself_differs_by_nothing_in_every_bin(tiny_checkpoint, tiny_dataset):

@@ -15,12 +15,7 @@ from graspall.model import CheckpointError, load_model, read_checkpoint
 from graspall.model.config import ExperimentConfig, ModelConfig, TrainConfig
 from graspall.segmenter import ModelSegmenter
 from graspall.train import train
-
-
-def small_experiment(steps: int, **model) -> ExperimentConfig:
-    m = ModelConfig(**{"input_size": 32, "width": 4, "heads": 2, "library_size": 2, **model})
-    return ExperimentConfig(model=m, train=TrainConfig(steps=steps, batch_size=8, lr=3e-3, checkpoint_every=5,
-                                                       log_every=5, threads=1))
+from tests.conftest import small_experiment
 
 
 @pytest.fixture(scope="module")
