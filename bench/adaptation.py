@@ -1,6 +1,6 @@
 """What adaptation wins back of the shift to real-like images: ``python -m bench.adaptation``.
 
-    python -m bench.adaptation --sim-trained checkpoints/graspall.pt --adapted checkpoints/graspall_real_like.pt
+    python -m bench.adaptation --sim-trained checkpoints/graspall_6000.pt --adapted checkpoints/graspall_real_like.pt
 
 Scores the sim-trained model on the sim test set (``--sim-test``, default the cell's, seed 2) and on
 the real-like test set (``--target-test``, seed 9), and the adapted model on the real-like test set;
@@ -86,7 +86,8 @@ def table(rows: dict[str, dict], depth_only: dict[str, dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.adaptation", description=__doc__.splitlines()[0])
-    ap.add_argument("--sim-trained", default="checkpoints/graspall.pt")
+    ap.add_argument("--sim-trained", default="checkpoints/graspall_6000.pt",
+                    help="the model --adapted was adapted from (the shipped real-like model: the 6000-step GraspALL)")
     ap.add_argument("--adapted", default="checkpoints/graspall_real_like.pt")
     ap.add_argument("--sim-test", default="data/cell_test", help="the sim test set (every scene)")
     ap.add_argument("--target-test", default="data/real_like_test", help="the real-like test set (every scene)")

@@ -1,9 +1,10 @@
 # GraspALL as shipped (checkpoints/graspall.pt), trained then its batch-norm statistics recomputed:
-#   python -m graspall.train --config configs/graspall.yaml --data data/cell --val data/cell_val --out runs/cell1900_graspall
-#   python -m graspall.recalibrate --checkpoint runs/cell1900_graspall/model.pt --data data/cell --out checkpoints/graspall.pt
+#   python -m graspall.train --config configs/graspall.yaml --data data/cell --val data/cell_val --out runs/cell1900_graspall_12000
+#   python -m graspall.recalibrate --checkpoint runs/cell1900_graspall_12000/model.pt --data data/cell --out checkpoints/graspall.pt
 # The paper's model plus one change of ours, depth_skips (configs/models/graspall_paper.yaml is the paper's as written).
 # Every key is optional; the values are the code defaults (graspall/model/config.py) written out,
-# except depth_skips (off in the code, so checkpoints of the paper's model load as they were).
+# except depth_skips (off in the code, so checkpoints of the paper's model load as they were) and steps
+# (12000, twice the code's 6000: the longer schedule measured in the README, "Twice the schedule pays").
 model:
   architecture: graspall
   input_size: 128        # frames are resized to this for the network; masks come back at frame size
@@ -25,7 +26,7 @@ model:
   w_bce: 0.5
   w_retinex: 0.5
 train:
-  steps: 6000
+  steps: 12000
   batch_size: 16
   lr: 0.002
   seed: 0

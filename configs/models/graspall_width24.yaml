@@ -1,6 +1,6 @@
 # Candidate (not shipped): the shipped GraspALL at width 24 (the shipped 16), trained by the shipped recipe
-# at a quarter of its steps, as the ablations are, to measure whether the network's width limits it
-# (the shipped model fits its own training scenes to only 56 mIoU):
+# at the ablations' 1500 steps (a quarter of the 6000 shipped then), to measure whether the network's width limits it
+# (the 6000-step model fitted its own training scenes to only 56 mIoU):
 # python -m graspall.train --config configs/models/graspall_width24.yaml --data data/cell --val data/cell_val --out runs/width24
 # Beside it, the shipped width at the same steps: runs/ablation_full (configs/graspall.yaml --steps 1500).
 model:

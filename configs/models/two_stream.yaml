@@ -1,13 +1,13 @@
 # Baseline: two-stream segmentation network, trained like the shipped GraspALL (same data, steps, batch,
 # seed, flips and turns, then the batch-norm statistics recomputed):
-# python -m graspall.train --config configs/models/two_stream.yaml --data data/cell --val data/cell_val --out runs/cell1900_two_stream
-# python -m graspall.recalibrate --checkpoint runs/cell1900_two_stream/model.pt --data data/cell --out checkpoints/baselines/two_stream.pt
+# python -m graspall.train --config configs/models/two_stream.yaml --data data/cell --val data/cell_val --out runs/two_stream_12000
+# python -m graspall.recalibrate --checkpoint runs/two_stream_12000/model.pt --data data/cell --out checkpoints/baselines/two_stream.pt
 model:
   architecture: two-stream
   input_size: 128
   width: 16    # two full encoders at 16 match GraspALL's inference size (~0.47 M parameters)
 train:
-  steps: 6000
+  steps: 12000
   batch_size: 16
   lr: 0.002
   seed: 0

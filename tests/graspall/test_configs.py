@@ -1,5 +1,5 @@
 """Every shipped model config builds, and each ablation differs from GraspALL in exactly its own switch
-(and trains by its recipe, at the stated quarter budget)."""
+(and trains by its recipe, at the ablations' stated reduced budget); every baseline trains by the shipped recipe."""
 from __future__ import annotations
 
 import dataclasses
@@ -20,10 +20,18 @@ def model_fields(path: Path) -> dict:
     return dataclasses.asdict(load_config(ExperimentConfig, path).validate().model)
 
 
-def assert_trains_as_the_shipped_model_at_a_quarter_of_its_steps(path: Path) -> None:
-    shipped = load_config(ExperimentConfig, CONFIGS / "graspall.yaml").validate().train
-    other = load_config(ExperimentConfig, path).validate().train
-    assert other.steps * 4 == shipped.steps
+ABLATION_STEPS = 1500  # the ablation table's budget: a quarter of the 6000 steps shipped when it was made
+BASELINES = ("two_stream", *(pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=f"{name}.pt is still the 6000-step run"))
+                             for name in ("early_fusion", "rgb")))
+
+
+def train_fields(path: Path):
+    return load_config(ExperimentConfig, path).validate().train
+
+
+def assert_trains_as_the_shipped_model_at_the_ablation_budget(path: Path) -> None:
+    shipped, other = train_fields(CONFIGS / "graspall.yaml"), train_fields(path)
+    assert other.steps == ABLATION_STEPS < shipped.steps
     assert dataclasses.replace(other, steps=shipped.steps) == shipped
 
 
@@ -34,8 +42,8 @@ def test_each_ablation_switches_off_exactly_its_part(name):
 
 
 @pytest.mark.parametrize("name", sorted(ABLATIONS))
-def test_each_ablation_trains_as_the_shipped_model_at_a_quarter_of_its_steps(name):
-    assert_trains_as_the_shipped_model_at_a_quarter_of_its_steps(CONFIGS / f"models/ablation_{name}.yaml")
+def test_each_ablation_trains_as_the_shipped_model_at_the_ablation_budget(name):
+    assert_trains_as_the_shipped_model_at_the_ablation_budget(CONFIGS / f"models/ablation_{name}.yaml")
 
 
 def test_the_paper_model_differs_from_the_shipped_one_in_depth_skips_alone():
@@ -49,9 +57,15 @@ def test_the_training_candidates_are_the_shipped_model_trained_otherwise():
         assert model_fields(CONFIGS / f"models/{name}.yaml") == shipped, name
     patch = model_fields(CONFIGS / "models/graspall_patch.yaml")  # the frames unscaled: the input size alone differs
     assert {k: v for k, v in patch.items() if shipped[k] != v} == {"input_size": 256}
-    wider = model_fields(CONFIGS / "models/graspall_width24.yaml")  # the width alone, at the ablations' quarter budget
+    wider = model_fields(CONFIGS / "models/graspall_width24.yaml")  # the width alone, at the ablations' budget
     assert {k: v for k, v in wider.items() if shipped[k] != v} == {"width": 24}
-    assert_trains_as_the_shipped_model_at_a_quarter_of_its_steps(CONFIGS / "models/graspall_width24.yaml")
+    assert_trains_as_the_shipped_model_at_the_ablation_budget(CONFIGS / "models/graspall_width24.yaml")
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_every_baseline_trains_by_the_shipped_recipe_at_its_budget(name):
+    """The equal-budget comparison: the same steps, batch, rate, seed and augmentation as GraspALL."""
+    assert train_fields(CONFIGS / f"models/{name}.yaml") == train_fields(CONFIGS / "graspall.yaml")
 
 
 def test_every_shipped_model_config_builds():
