@@ -14,7 +14,7 @@ import csv
 import statistics
 from pathlib import Path
 
-from bench.report import line_plot, report, save_plot
+from bench.report import line_plot, named_path, report, save_plot
 
 
 def read_curve(path: str | Path) -> dict:
@@ -70,16 +70,9 @@ def plot(curves: dict[str, dict], path: Path) -> None:
               "Learning curves (before recalibration)")
 
 
-def parse_run(text: str) -> tuple[str, str]:
-    name, sep, path = text.partition("=")
-    if not sep or not name or not path:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=RUN (e.g. w16-6000=runs/cell1900_graspall)")
-    return name, path
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.learning_curves", description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+", type=parse_run, metavar="NAME=RUN", help="a name and a run folder (or its log.csv)")
+    ap.add_argument("runs", nargs="+", type=named_path, metavar="NAME=RUN", help="a name and a run folder (or its log.csv)")
     ap.add_argument("--out", default="bench/results/learning_curves.json")
     ap.add_argument("--plot", default="docs/img/learning_curves.png")
     args = ap.parse_args(argv)

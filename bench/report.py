@@ -2,6 +2,7 @@
 and its line plots, labelled and saved one way."""
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 from pathlib import Path
@@ -16,6 +17,14 @@ def report(result: dict, out: str | Path) -> dict:
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(Path(out), result)
     return result
+
+
+def named_path(text: str) -> tuple[str, str]:
+    """An argparse type for the benchmarks' NAME=PATH arguments (a label and a checkpoint or run folder)."""
+    name, sep, path = text.partition("=")
+    if not sep or not name or not path:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=PATH (e.g. graspall=checkpoints/graspall.pt)")
+    return name, path
 
 
 def line_plot(figsize: tuple[float, float] = (6.0, 3.6)):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bench.report import line_plot, report, save_plot
+from bench.report import line_plot, named_path, report, save_plot
 from graspall.evaluate import evaluate, interval_text
 
 
@@ -70,12 +70,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", default="data/cell_test", help="dataset folder (default: the cell's test set, seed 2)")
     ap.add_argument("--split", default="all", help="split of --data (default: all; the cell's test set is one folder)")
     ap.add_argument("--no-corruptions", action="store_true", help="skip the corruption robustness runs")
-    ap.add_argument("--checkpoint", action="append", metavar="NAME=PATH", help="evaluate these instead of the defaults")
+    ap.add_argument("--checkpoint", action="append", type=named_path, metavar="NAME=PATH", help="evaluate these instead of the defaults")
     ap.add_argument("--fps-runs", type=int, default=100)
     ap.add_argument("--out", default="bench/results/segmentation.json")
     ap.add_argument("--plot", default="docs/img/miou_vs_luminance.png")
     args = ap.parse_args(argv)
-    checkpoints = (dict(c.split("=", 1) for c in args.checkpoint) if args.checkpoint else default_checkpoints())
+    checkpoints = dict(args.checkpoint) if args.checkpoint else default_checkpoints()
     if not checkpoints:
         ap.error("no checkpoints found; train them first (README, 'The model')")
     results = {name: evaluate(path, args.data, args.split, not args.no_corruptions, fps_runs=args.fps_runs)[0]

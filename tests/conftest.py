@@ -21,6 +21,13 @@ def small_experiment(steps: int, **model) -> ExperimentConfig:
                                                        log_every=5, threads=1))
 
 
+@pytest.fixture(scope="module")
+def arrays(tiny_dataset):
+    """The tiny dataset's training groups at the small experiment's 32 px input."""
+    from graspall.data import load_groups
+    return load_groups(tiny_dataset, "train", 32, 0.1, (50, 150), progress=False)
+
+
 def tiny_config(**scene) -> SimConfig:
     """A quick config: 96 px, 4 light levels, 1-2 garments, short settling."""
     cfg = SimConfig()

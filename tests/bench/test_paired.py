@@ -6,14 +6,12 @@ import json
 import pytest
 
 from bench.paired import compare, main
-from graspall.data import load_groups
 from graspall.train import train
 from tests.conftest import small_experiment
 
 
 @pytest.fixture(scope="module")
-def tiny_checkpoint(tiny_dataset, tmp_path_factory):
-    arrays = load_groups(tiny_dataset, "train", 32, 0.1, (50, 150), progress=False)
+def tiny_checkpoint(arrays, tmp_path_factory):
     return train(small_experiment(5), arrays, tmp_path_factory.mktemp("paired_run"), progress=False)
 
 

@@ -16,8 +16,12 @@ ABLATIONS = {"no_plc": {"plc": "none"}, "no_lrl": {"use_lrl": False}, "no_srl": 
              "no_lsc": {"w_sc": 0.0}, "no_lbce": {"w_bce": 0.0}, "histogram_mean": {"plc": "histogram-mean"}}
 
 
+def experiment(path: Path) -> ExperimentConfig:
+    return load_config(ExperimentConfig, path).validate()
+
+
 def model_fields(path: Path) -> dict:
-    return dataclasses.asdict(load_config(ExperimentConfig, path).validate().model)
+    return dataclasses.asdict(experiment(path).model)
 
 
 ABLATION_STEPS = 1500  # the ablation table's budget: a quarter of the 6000 steps shipped when it was made
@@ -26,7 +30,7 @@ BASELINES = ("two_stream", *(pytest.param(name, marks=pytest.mark.xfail(strict=T
 
 
 def train_fields(path: Path):
-    return load_config(ExperimentConfig, path).validate().train
+    return experiment(path).train
 
 
 def assert_trains_as_the_shipped_model_at_the_ablation_budget(path: Path) -> None:

@@ -18,11 +18,6 @@ from graspall.train import train
 from tests.conftest import small_experiment
 
 
-@pytest.fixture(scope="module")
-def arrays(tiny_dataset):
-    return load_groups(tiny_dataset, "train", 32, 0.1, (50, 150), progress=False)
-
-
 def test_loading_keeps_groups_brightest_first_with_edges(arrays):
     assert arrays.rgb.shape[1:] == (4, 32, 32, 3) and arrays.depth.shape[1:] == (2, 32, 32)
     assert np.all(np.diff(arrays.luminance, axis=1) <= 0)
