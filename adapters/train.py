@@ -1,7 +1,7 @@
 """Adapt a sim-trained model to target-domain images in three stages: ``python -m adapters.train``.
 
     python -m adapters.train --config configs/adapt.yaml --source data/cell --target data/real_like_target \
-        --target-labels data/real_like_val_frames --init checkpoints/graspall_6000.pt --out runs/adapt
+        --target-labels data/real_like_val_frames --init checkpoints/graspall.pt --out runs/adapt
 
 Stages (Supplementary Sec. 4; weights and steps from the config):
 

@@ -1,6 +1,6 @@
 """What adaptation wins back of the shift to real-like images: ``python -m bench.adaptation``.
 
-    python -m bench.adaptation --sim-trained checkpoints/graspall_6000.pt --adapted checkpoints/graspall_real_like.pt
+    python -m bench.adaptation --sim-trained checkpoints/graspall.pt --adapted checkpoints/graspall_real_like.pt
 
 Scores the sim-trained model on the sim test set (``--sim-test``, default the cell's, seed 2) and on
 the real-like test set (``--target-test``, seed 9), and the adapted model on the real-like test set;
@@ -86,8 +86,8 @@ def table(rows: dict[str, dict], depth_only: dict[str, dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.adaptation", description=__doc__.splitlines()[0])
-    ap.add_argument("--sim-trained", default="checkpoints/graspall_6000.pt",
-                    help="the model --adapted was adapted from (the shipped real-like model: the 6000-step GraspALL)")
+    ap.add_argument("--sim-trained", default="checkpoints/graspall.pt",
+                    help="the model --adapted was adapted from (the shipped real-like model was adapted from the shipped GraspALL)")
     ap.add_argument("--adapted", default="checkpoints/graspall_real_like.pt")
     ap.add_argument("--sim-test", default="data/cell_test", help="the sim test set (every scene)")
     ap.add_argument("--target-test", default="data/real_like_test", help="the real-like test set (every scene)")
@@ -113,13 +113,13 @@ def main(argv: list[str] | None = None) -> int:
     rows = {name: compare(sim[name], before[name], after[name]) for name in names}
     depth_rows = {name: compare(sim[name], before[name], depth_only[name]) for name in names}
     print(table(rows, depth_rows))
-    report({"benchmark": "adaptation", "sim_trained": args.sim_trained, "adapted": args.adapted, "sim_test": args.sim_test,
-                          "target_test": args.target_test, "resamples": RESAMPLES, "by_luminance": rows,
-                "tsd_en_alone_by_luminance": depth_rows,
-                          "images_by_luminance": before_result["images_by_luminance"],
-                          "iou_by_category": {"sim": sim_result["iou_by_category"],
-                                              "source_only": before_result["iou_by_category"],
-                                              "adapted": after_result["iou_by_category"]}},
+    report({"benchmark": "adaptation", "sim_trained": args.sim_trained, "adapted": args.adapted,
+            "sim_test": args.sim_test, "target_test": args.target_test, "resamples": RESAMPLES,
+            "by_luminance": rows, "tsd_en_alone_by_luminance": depth_rows,
+            "images_by_luminance": before_result["images_by_luminance"],
+            "iou_by_category": {"sim": sim_result["iou_by_category"],
+                                "source_only": before_result["iou_by_category"],
+                                "adapted": after_result["iou_by_category"]}},
            out)
     return 0
 

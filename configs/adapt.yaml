@@ -1,6 +1,6 @@
 # Three-stage sim-to-real adaptation (python -m adapters.train), the reference recipe:
 #   python -m adapters.train --config configs/adapt.yaml --source data/cell --target data/real_like_target \
-#       --target-labels data/real_like_val_frames --init checkpoints/graspall_6000.pt --out runs/adapt
+#       --target-labels data/real_like_val_frames --init checkpoints/graspall.pt --out runs/adapt
 # Every key is optional; the values are the code defaults (adapters/config.py) written out.
 depth:
   enhance: true          # TSD-En on every depth frame (source, target, and the adapted model in use)

@@ -2,7 +2,7 @@
 # of configs/sim_trials.yaml, seen through another camera's sensor and pipeline, in another room's
 # light, on fabrics the training sim never draws (the world configs/dataset_real_like.yaml renders),
 # to show grasp success before and after adaptation:
-#   python run_sim.py --config configs/sim_trials_real_like.yaml --perception checkpoints/graspall_6000.pt   # the model graspall_real_like.pt was adapted from
+#   python run_sim.py --config configs/sim_trials_real_like.yaml --perception checkpoints/graspall.pt   # the model graspall_real_like.pt was adapted from
 #   python run_sim.py --config configs/sim_trials_real_like.yaml --perception checkpoints/graspall_real_like.pt
 protocol:
   bins: [[0, 40], [40, 80], [80, 120]]
