@@ -87,7 +87,7 @@ def table(rows: dict[str, dict], depth_only: dict[str, dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.adaptation", description=__doc__.splitlines()[0])
     ap.add_argument("--sim-trained", default="checkpoints/graspall.pt",
-                    help="the model --adapted was adapted from (the shipped real-like model was adapted from the shipped GraspALL)")
+                    help="the model --adapted was adapted from (the shipped graspall_real_like.pt: the shipped GraspALL)")
     ap.add_argument("--adapted", default="checkpoints/graspall_real_like.pt")
     ap.add_argument("--sim-test", default="data/cell_test", help="the sim test set (every scene)")
     ap.add_argument("--target-test", default="data/real_like_test", help="the real-like test set (every scene)")
