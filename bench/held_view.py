@@ -29,7 +29,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from bench.report import report
+from bench.report import figure_path, report
 from graspall import DEFAULT_CHECKPOINT
 from graspall.config import ConfigError, load_config
 from graspall.parallel import run_jobs
@@ -37,6 +37,8 @@ from graspall.trials import wilson_interval
 from sim.cell_views import free_camera_image
 from sim.config import TrialConfig, validate_trials
 
+DEFAULT_OUT = "bench/results/held_view.json"
+DEFAULT_PICTURE = "docs/img/held_view.png"
 VIEW_SIZE = 256  # px, the side camera's square image
 VIEW_FOV_DEG = 60.0
 VIEW_DISTANCE_M = 1.3  # from the gripper, horizontally
@@ -148,8 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--per-category", type=int, default=20, help="scenes per garment category")
     ap.add_argument("--seed", type=int, default=30_000, help="the scenes' seed (no other run uses it)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--out", default="bench/results/held_view.json")
-    ap.add_argument("--picture", default="docs/img/held_view.png")
+    ap.add_argument("--out", default=DEFAULT_OUT)
+    ap.add_argument("--picture", help=f"the held garments' picture (default: {DEFAULT_PICTURE} with the default "
+                                      "--out, else beside --out)")
     args = ap.parse_args(argv)
     try:
         cfg = validate_trials(load_config(TrialConfig, args.config))
@@ -180,9 +183,10 @@ def main(argv: list[str] | None = None) -> int:
     }
     report(result, args.out)
     if held:
-        Path(args.picture).parent.mkdir(parents=True, exist_ok=True)
-        _picture(held, Path(args.picture))
-        print(f"wrote {args.picture}")
+        picture = figure_path(args.picture, args.out, DEFAULT_OUT, DEFAULT_PICTURE)
+        picture.parent.mkdir(parents=True, exist_ok=True)
+        _picture(held, picture)
+        print(f"wrote {picture}")
     return 0
 
 

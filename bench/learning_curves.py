@@ -5,7 +5,8 @@ Each RUN is a folder written by ``python -m graspall.train ... --val DIR`` (or i
 size, with the batch-norm statistics as training left them, so single points swing by several points;
 the shipped figures are scored after ``graspall.recalibrate``) and the median seconds a training step
 (from the cumulative ``seconds`` column, which restarts when a run is resumed). Saves the curves as
-JSON (default bench/results/learning_curves.json) and a plot (default docs/img/learning_curves.png).
+JSON (default bench/results/learning_curves.json) and a plot (default docs/img/learning_curves.png, or beside
+another ``--out``).
 """
 from __future__ import annotations
 
@@ -14,7 +15,10 @@ import csv
 import statistics
 from pathlib import Path
 
-from bench.report import line_plot, named_path, report, save_plot
+from bench.report import figure_path, line_plot, named_path, report, save_plot
+
+DEFAULT_OUT = "bench/results/learning_curves.json"
+DEFAULT_PLOT = "docs/img/learning_curves.png"
 
 
 def read_curve(path: str | Path) -> dict:
@@ -73,15 +77,15 @@ def plot(curves: dict[str, dict], path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.learning_curves", description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=named_path, metavar="NAME=RUN", help="a name and a run folder (or its log.csv)")
-    ap.add_argument("--out", default="bench/results/learning_curves.json")
-    ap.add_argument("--plot", default="docs/img/learning_curves.png")
+    ap.add_argument("--out", default=DEFAULT_OUT)
+    ap.add_argument("--plot", help=f"the figure (default: {DEFAULT_PLOT} with the default --out, else beside --out)")
     args = ap.parse_args(argv)
     names = [name for name, _ in args.runs]
     if len(set(names)) != len(names):
         ap.error(f"each run needs its own name; given {names}")
     try:
         curves = {name: read_curve(path) for name, path in args.runs}
-        plot(curves, Path(args.plot))
+        plot(curves, figure_path(args.plot, args.out, DEFAULT_OUT, DEFAULT_PLOT))
         report({"benchmark": "learning_curves", "runs": curves}, args.out)
     except (ValueError, OSError) as exc:  # a bad log, or an unwritable --plot / --out
         ap.exit(2, f"error: {exc}\n")

@@ -27,6 +27,15 @@ def named_path(text: str) -> tuple[str, str]:
     return name, path
 
 
+def figure_path(figure: str | None, out: str, default_out: str, default_figure: str) -> Path:
+    """Where a benchmark's figure goes: ``figure`` when given; the README's picture (``default_figure``) only
+    when the JSON goes to its default place too; else beside the JSON, with its stem. So a check run with
+    its own ``--out`` never redraws a picture the README shows."""
+    if figure is not None:
+        return Path(figure)
+    return Path(default_figure) if Path(out) == Path(default_out) else Path(out).with_suffix(".png")
+
+
 def line_plot(figsize: tuple[float, float] = (6.0, 3.6)):
     """A matplotlib figure and axes on the file-only backend (benchmarks run headless)."""
     import matplotlib

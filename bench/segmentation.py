@@ -6,15 +6,19 @@ evaluates every checkpoint it finds
 ``checkpoints/baselines/*.pt``, ``runs/ablation_*/model.pt``;
 or ``--checkpoint NAME=PATH`` repeated) with ``graspall.evaluate``, prints the Markdown
 table (each mIoU with its 95% interval from resampling scenes), and saves
-bench/results/segmentation.json and docs/img/miou_vs_luminance.png.
+bench/results/segmentation.json and docs/img/miou_vs_luminance.png (with another ``--out``, the figure
+goes beside that file instead).
 """
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from bench.report import line_plot, named_path, report, save_plot
+from bench.report import figure_path, line_plot, named_path, report, save_plot
 from graspall.evaluate import evaluate, interval_text
+
+DEFAULT_OUT = "bench/results/segmentation.json"
+DEFAULT_PLOT = "docs/img/miou_vs_luminance.png"
 
 
 def default_checkpoints() -> dict[str, Path]:
@@ -72,8 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-corruptions", action="store_true", help="skip the corruption robustness runs")
     ap.add_argument("--checkpoint", action="append", type=named_path, metavar="NAME=PATH", help="evaluate these instead of the defaults")
     ap.add_argument("--fps-runs", type=int, default=100)
-    ap.add_argument("--out", default="bench/results/segmentation.json")
-    ap.add_argument("--plot", default="docs/img/miou_vs_luminance.png")
+    ap.add_argument("--out", default=DEFAULT_OUT)
+    ap.add_argument("--plot", help=f"the mIoU-against-luminance figure (default: {DEFAULT_PLOT} with the default "
+                                   "--out, else beside --out)")
     args = ap.parse_args(argv)
     checkpoints = dict(args.checkpoint) if args.checkpoint else default_checkpoints()
     if not checkpoints:
@@ -81,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     results = {name: evaluate(path, args.data, args.split, not args.no_corruptions, fps_runs=args.fps_runs)[0]
                for name, path in checkpoints.items()}
     print(table(results))
-    plot(results, Path(args.plot))
+    plot(results, figure_path(args.plot, args.out, DEFAULT_OUT, DEFAULT_PLOT))
     report({"benchmark": "segmentation", "data": args.data, "split": args.split, "results": results}, args.out)
     return 0
 

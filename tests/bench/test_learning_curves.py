@@ -55,3 +55,11 @@ def test_the_command_writes_the_curves_and_their_plot_and_a_missing_run_is_an_er
     with pytest.raises(SystemExit) as stopped:  # an unwritable plot: an error, not a traceback
         main([f"short={run}", "--out", str(out), "--plot", str(out / "curves.png")])
     assert stopped.value.code == 2 and "curves.json" in capsys.readouterr().err
+
+
+def test_a_run_with_its_own_out_draws_its_figure_beside_it_and_leaves_the_readme_picture_alone(tmp_path, monkeypatch):
+    run = _log(tmp_path, "25,0.1,2.0,2.5,12.5,11.0\n50,0.1,1.8,2.2,25.0,22.0\n")
+    monkeypatch.chdir(tmp_path)  # the default picture's path is relative: it would be made here
+    assert main([f"short={run}", "--out", "check/curves.json"]) == 0
+    assert (tmp_path / "check" / "curves.png").stat().st_size > 0
+    assert not (tmp_path / "docs").exists()
