@@ -1,13 +1,13 @@
-# Baseline: early-fusion segmentation network, trained like the shipped GraspALL (same data, batch, seed,
-# flips and turns, then the batch-norm statistics recomputed; the steps are still the previous release's 6000):
-# python -m graspall.train --config configs/models/early_fusion.yaml --data data/cell --val data/cell_val --out runs/cell1900_early_fusion
-# python -m graspall.recalibrate --checkpoint runs/cell1900_early_fusion/model.pt --data data/cell --out checkpoints/baselines/early_fusion.pt
+# Baseline: early-fusion segmentation network, trained like the shipped GraspALL (same data, steps, batch,
+# seed, flips and turns, then the batch-norm statistics recomputed):
+# python -m graspall.train --config configs/models/early_fusion.yaml --data data/cell --val data/cell_val --out runs/early_fusion_12000
+# python -m graspall.recalibrate --checkpoint runs/early_fusion_12000/model.pt --data data/cell --out checkpoints/baselines/early_fusion.pt
 model:
   architecture: early-fusion
   input_size: 128
   width: 20    # 20 makes it about as large as GraspALL at inference (~0.47 M parameters)
 train:
-  steps: 6000          # checkpoints/baselines/early_fusion.pt as committed; not yet retrained at the shipped 12000
+  steps: 12000
   batch_size: 16
   lr: 0.002
   seed: 0
