@@ -33,7 +33,11 @@ def figure_path(figure: str | None, out: str, default_out: str, default_figure: 
     its own ``--out`` never redraws a picture the README shows."""
     if figure is not None:
         return Path(figure)
-    return Path(default_figure) if Path(out) == Path(default_out) else Path(out).with_suffix(".png")
+    if Path(out) == Path(default_out):
+        return Path(default_figure)
+    beside = Path(out).with_suffix(".png")
+    # A JSON sent to a ``.png`` name must not be overwritten by its own figure.
+    return beside if beside != Path(out) else Path(out).with_name(f"{Path(out).stem}_figure.png")
 
 
 def line_plot(figsize: tuple[float, float] = (6.0, 3.6)):

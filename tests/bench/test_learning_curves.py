@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from bench.learning_curves import main, read_curve
+from bench.report import figure_path
 
 HEADER = "step,lr,ce,total,seconds,val_miou\n"
 
@@ -63,3 +65,8 @@ def test_a_run_with_its_own_out_draws_its_figure_beside_it_and_leaves_the_readme
     assert main([f"short={run}", "--out", "check/curves.json"]) == 0
     assert (tmp_path / "check" / "curves.png").stat().st_size > 0
     assert not (tmp_path / "docs").exists()
+
+
+def test_a_figure_never_takes_the_name_its_json_was_given():
+    assert figure_path(None, "check/curves.png", "bench/results/x.json", "docs/img/x.png") == Path("check/curves_figure.png")
+    assert figure_path(None, "check/curves.json", "bench/results/x.json", "docs/img/x.png") == Path("check/curves.png")
