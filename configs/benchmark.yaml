@@ -1,8 +1,7 @@
 # The end-to-end illumination benchmark (python -m bench.illumination): every method through
 # run_sim.py's trials at luminance 0-40 / 40-80 / 80-120, 15 attempts per bin and round,
 # 3 rounds, on seed 20000 (never used while developing; the training data is seed 0). Every model is
-# trained on data/cell by the same recipe; GraspALL and both RGB-D baselines at 12000 steps, RGB only still at
-# the previous release's 6000 (README, "Reproducing the shipped checkpoints").
+# trained on data/cell by the same recipe at 12000 steps (README, "Reproducing the shipped checkpoints").
 # The first method is the one the report's findings speak for.
 trials_config: configs/sim_trials.yaml
 seed: 20000

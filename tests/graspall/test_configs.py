@@ -25,8 +25,7 @@ def model_fields(path: Path) -> dict:
 
 
 ABLATION_STEPS = 1500  # the ablation table's budget: a quarter of the 6000 steps shipped when it was made
-BASELINES = ("two_stream", "early_fusion",
-             pytest.param("rgb", marks=pytest.mark.xfail(strict=True, reason="rgb.pt is still the 6000-step run")))
+BASELINES = ("two_stream", "early_fusion", "rgb")
 
 
 def train_fields(path: Path):
