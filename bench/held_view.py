@@ -140,7 +140,8 @@ def _picture(rows: list[dict], out: Path) -> None:
         tile[~r["mask"]] = (tile[~r["mask"]] * 0.35).astype(np.uint8)
         cv2.putText(tile, category, (6, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
         tiles.append(tile)
-    cv2.imwrite(str(out), cv2.cvtColor(np.hstack(tiles), cv2.COLOR_RGB2BGR))
+    if not cv2.imwrite(str(out), cv2.cvtColor(np.hstack(tiles), cv2.COLOR_RGB2BGR)):
+        raise OSError(f"could not write the held garments' picture {out}")
 
 
 def main(argv: list[str] | None = None) -> int:
