@@ -94,8 +94,8 @@ class SimRobot(Robot):
         above, down, lift = plan
         self._rail(s)
         path = self._move(above) + self._move(down)
-        pinch = arm.close_gripper({g.body: (lambda g=g: g.vertices(self.tw.client)) for g in self.tw.remaining()},
-                                  self._step)
+        pinch = arm.close_gripper({g.body: (lambda g=g: g.vertices(self.tw.client), g.sample.mesh.faces)
+                                   for g in self.tw.remaining()}, self._step)
         path += self._move(lift)
         if pinch.empty:
             arm.open_gripper(self._step)

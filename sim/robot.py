@@ -5,9 +5,10 @@ controller's speed limits and are followed exactly (the joints are set each phys
 step while the cloth is simulated). It stands on a pedestal that rides a linear rail
 (the cell frame's y axis, docs/cell.md); the carriage moves with the same smooth profile
 under its own speed limit. Closing the gripper pinches the garment the fingers meet: of
-the cloth between the finger pads, only the top layer (the garment with the vertex
-nearest the palm, the first surface the descending fingers touched) is anchored, each
-vertex to the finger on its side (docs/pybullet_cloth.md: anchors are the working
+the cloth between the finger pads, only the top layer (the garment met nearest the palm,
+the first surface the descending fingers touched) is anchored, its vertices between the
+pads (or, where a coarse mesh has none there, the corners of the triangle under the jaw's
+axis), each to the finger on its side (docs/pybullet_cloth.md: anchors are the working
 practice, with robot-cloth collision off for stability). Nothing inside means nothing
 is held.
 """
@@ -26,6 +27,9 @@ from sim.rm65b import (FINGER_LENGTH_M, FINGER_STROKE_M, JOINT_LIMITS, MAX_SPEED
 
 FINGER_WIDTH_M = 0.02  # pad width across the jaw (the URDF finger box's x size)
 PINCH_MARGIN_M = 0.012  # cloth within this of a pad counts as between the fingers (collision margin, cloth thickness)
+# Along the gripper axis (TCP frame z, palm to tips): from the finger base to the tips, with the margin.
+# The TCP is 15 mm above the tips.
+PAD_Z_RANGE_M = (-(FINGER_LENGTH_M - 0.015) - PINCH_MARGIN_M, 0.015 + PINCH_MARGIN_M)
 # Folded up and turned to face the bins (away from the furniture), so it does not hide the garments.
 HOME_Q = np.deg2rad([175.0, -20.0, -80.0, 0.0, -80.0, 0.0])
 
@@ -169,29 +173,25 @@ class SimArm:
         self._apply(self.q, self.opening)
         step()
 
-    def close_gripper(self, cloths: dict[int, Callable[[], np.ndarray]], step: Callable[[], None]) -> Pinch:
+    def close_gripper(self, cloths: dict[int, tuple[Callable[[], np.ndarray], np.ndarray]],
+                      step: Callable[[], None]) -> Pinch:
         """Close the jaw on the top layer: the garment between the pads whose cloth lies nearest the palm.
 
-        ``cloths`` maps each cloth body to a function returning its (V, 3) world vertices.
-        The fingers descend onto the garment they meet first; a garment below it is pressed
-        under, not lifted, so only the top garment's vertices between the pads are anchored.
+        ``cloths`` maps each cloth body to a function returning its (V, 3) world vertices and its
+        (F, 3) triangles. The fingers descend onto the garment they meet first; a garment below it
+        is pressed under, not lifted, so only the top garment is anchored (``jaw_contact``).
         """
         T_tcp_world = np.linalg.inv(self.tcp_world())
-        half_gap = self.opening + PINCH_MARGIN_M  # each finger travels ``opening`` from the centre plane
-        z_lo = -(FINGER_LENGTH_M - 0.015) - PINCH_MARGIN_M  # finger base (TCP is 15 mm above the tips)
-        z_hi = 0.015 + PINCH_MARGIN_M  # finger tips
         pinch = Pinch()
-        between: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        for body, vertices in cloths.items():
-            v = vertices()
-            local = (T_tcp_world[:3, :3] @ v.T).T + T_tcp_world[:3, 3]
-            inside = ((np.abs(local[:, 0]) <= FINGER_WIDTH_M / 2 + PINCH_MARGIN_M) &
-                      (np.abs(local[:, 1]) <= half_gap) & (local[:, 2] >= z_lo) & (local[:, 2] <= z_hi))
-            if inside.any():
-                between[body] = (np.nonzero(inside)[0], local)
-        if between:  # the top layer: local z runs along the gripper axis, from the palm (low) to the tips
-            top = min(between, key=lambda b: between[b][1][between[b][0], 2].min())
-            held, local = between[top]
+        between: dict[int, tuple[np.ndarray, float, np.ndarray]] = {}  # body -> (held vertices, depth met, local)
+        for body, (vertices, faces) in cloths.items():
+            local = (T_tcp_world[:3, :3] @ vertices().T).T + T_tcp_world[:3, 3]
+            contact = jaw_contact(local, faces, self.opening)
+            if contact is not None:
+                between[body] = (*contact, local)
+        if between:  # the top layer: the cloth met nearest the palm
+            top = min(between, key=lambda b: between[b][1])
+            held, _, local = between[top]
             for i in held:
                 side = 1 if local[i, 1] >= 0 else -1
                 pinch.anchors.append(self.client.createSoftBodyAnchor(top, int(i), self.body, self.finger_links[side]))
@@ -201,3 +201,46 @@ class SimArm:
         step()
         self.pinch = pinch
         return pinch
+
+
+def jaw_contact(local: np.ndarray, faces: np.ndarray, opening: float) -> tuple[np.ndarray, float] | None:
+    """What a jaw open ``opening`` (m per finger) holds of one cloth, or None when the cloth is not between its pads.
+
+    ``local`` are the cloth's (V, 3) vertices in the TCP frame (x across the pads, y along the
+    fingers' travel, z along the gripper axis from the palm to the tips), ``faces`` its (F, 3)
+    triangles. Held: the vertices between the pads; where there are none, the corners of the
+    triangle the jaw's axis passes through between them. A coarse mesh (a top's vertices lie
+    5.5 cm apart, the pads are 2 cm wide) can put no vertex between the pads where its cloth
+    plainly runs between them: the triangle under the axis is that cloth. Also returned: the
+    depth (local z) at which the descending fingers met the cloth, which decides the top layer.
+    """
+    half_gap = opening + PINCH_MARGIN_M  # each finger travels ``opening`` from the centre plane
+    z_lo, z_hi = PAD_Z_RANGE_M
+    inside = ((np.abs(local[:, 0]) <= FINGER_WIDTH_M / 2 + PINCH_MARGIN_M) & (np.abs(local[:, 1]) <= half_gap) &
+              (local[:, 2] >= z_lo) & (local[:, 2] <= z_hi))
+    if inside.any():
+        return np.nonzero(inside)[0], float(local[inside, 2].min())
+    crossings = [(face, z) for face, z in axis_crossings(local, faces) if z_lo <= z <= z_hi]
+    if not crossings:
+        return None
+    face, z = min(crossings, key=lambda c: c[1])  # the layer nearest the palm, where the cloth folds over itself
+    return np.sort(face), z
+
+
+def axis_crossings(local: np.ndarray, faces: np.ndarray) -> list[tuple[np.ndarray, float]]:
+    """The triangles the gripper's axis (local x = y = 0) passes through, each with the axis's z there.
+
+    ``local`` are the cloth's (V, 3) vertices in the TCP frame, ``faces`` its (F, 3) triangles.
+    """
+    faces = np.asarray(faces)
+    tri = local[faces]  # (F, 3 corners, 3)
+    a, b, c = tri[:, 0, :2], tri[:, 1, :2], tri[:, 2, :2]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
+    ok = np.abs(det) > 1e-12  # a triangle seen edge-on has no inside
+    safe = np.where(ok, det, 1.0)
+    w1 = (-a[:, 0] * (c[:, 1] - a[:, 1]) + (c[:, 0] - a[:, 0]) * a[:, 1]) / safe  # barycentric weights of (0, 0)
+    w2 = (-(b[:, 0] - a[:, 0]) * a[:, 1] + a[:, 0] * (b[:, 1] - a[:, 1])) / safe
+    w0 = 1.0 - w1 - w2
+    hit = ok & (w0 >= 0) & (w1 >= 0) & (w2 >= 0)
+    z = w0 * tri[:, 0, 2] + w1 * tri[:, 1, 2] + w2 * tri[:, 2, 2]
+    return [(faces[f], float(z[f])) for f in np.nonzero(hit)[0]]

@@ -1,5 +1,6 @@
 """The sorting cell physically: a top lowered into its tub lands there, a pinch lifts only the garment it
-meets, the loop never chooses a point the arm does not serve, and a cell the arm cannot serve is refused."""
+meets (a coarse one too, where no vertex lies between the pads), the loop never chooses a point the arm
+does not serve, and a cell the arm cannot serve is refused."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,6 +12,7 @@ from graspall.loop import GraspLoop, base_points
 from graspall.protocol import TrialProtocol
 from sim.backend import OracleSegmenter
 from sim.config import TrialConfig, validate_trials
+from sim.robot import jaw_contact
 from sim.trials import TrialWorld, preflight
 
 from .test_trials import _cfg, _oracle_point, _robot  # one small trial world and scene helper for the trial tests
@@ -201,3 +203,28 @@ def test_a_cloth_the_simulation_tore_apart_is_judged_a_blow_up_not_a_partial_lan
     tw.client.resetMeshData(glove.body, vertices=(v.mean(0) + 4.0 * (v - v.mean(0))).tolist())  # torn to 4x its size
     outcome = tw.judge(glove.body, "glove")
     assert not outcome.success and outcome.reason == "the glove cloth blew up in the simulation"
+
+
+def _triangle(z: float, half: float, at: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """A triangle of the TCP frame around the jaw's axis, its corners ``half`` m out, at depth ``z``."""
+    x, y = at
+    return np.array([[x - half, y - half, z], [x + half, y - half, z], [x, y + half, z]])
+
+
+def test_the_jaw_holds_coarse_cloth_running_between_its_pads_though_no_vertex_lies_there():
+    # A top's mesh is 5.5 cm coarse: the jaw (2 cm pads) can close inside one triangle.
+    corners = _triangle(-0.012, 0.06)
+    held, depth = jaw_contact(corners, np.array([[0, 1, 2]]), opening=0.04)
+    assert held.tolist() == [0, 1, 2] and np.isclose(depth, -0.012)
+    # Beside the jaw, or above the finger tips, it is not between the pads.
+    assert jaw_contact(_triangle(-0.012, 0.03, at=(0.2, 0.0)), np.array([[0, 1, 2]]), opening=0.04) is None
+    assert jaw_contact(_triangle(0.2, 0.06), np.array([[0, 1, 2]]), opening=0.04) is None
+
+
+def test_coarse_cloth_met_above_a_fine_one_is_the_top_layer_the_jaw_takes():
+    # TCP-frame z runs from the palm (low) to the tips: the cloth on top lies nearer the palm.
+    upper = jaw_contact(_triangle(-0.03, 0.06), np.array([[0, 1, 2]]), opening=0.04)  # no vertex between the pads
+    fine = np.array([[0.0, 0.005, -0.01], [0.005, -0.005, -0.01], [-0.005, -0.005, -0.01]])
+    lower = jaw_contact(fine, np.array([[0, 1, 2]]), opening=0.04)  # every vertex between them, underneath
+    assert upper is not None and lower is not None
+    assert upper[1] < lower[1], "met nearer the palm: the descending fingers take the coarse cloth on top"
