@@ -240,6 +240,16 @@ def validate_trials(cfg: "TrialConfig") -> "TrialConfig":
     require(0 < a.lower_speed_scale <= 1, "arm.lower_speed_scale", f"must be in (0, 1], got {a.lower_speed_scale}")
     require(a.lift_height_m > 0, "arm.lift_height_m", f"must be positive, got {a.lift_height_m}")
     require(a.carry_height_m > 0, "arm.carry_height_m", f"must be positive (above the base), got {a.carry_height_m}")
+    require(0 < a.carry_radius_m <= 0.6, "arm.carry_radius_m",
+            f"must be in (0, 0.6] m (the TCP off the arm's axis, within its reach), got {a.carry_radius_m}")
+    require(0 <= a.standoff_m <= 1.0, "arm.standoff_m",
+            f"must be in [0, 1.0] m (the rail in front of the furniture edge, not inside it), got {a.standoff_m}")
+    require(0 <= a.base_above_surface_m <= 1.0, "arm.base_above_surface_m",
+            f"must be in [0, 1.0] m (the pedestal puts the base over the seat or mattress), got {a.base_above_surface_m}")
+    require(0 <= a.grasp_depth_m <= 0.05, "arm.grasp_depth_m",
+            f"must be in [0, 0.05] m (the TCP just below the seen cloth, not into the furniture), got {a.grasp_depth_m}")
+    require(0 < cfg.settle_after_place_s <= 10, "settle_after_place_s",
+            f"must be in (0, 10] s (the released garment falls before the judge looks), got {cfg.settle_after_place_s}")
     r = cfg.rail
     _range(r.travel_m, "rail.travel_m", -5.0, 5.0)
     require(r.travel_m[0] <= 0 <= r.travel_m[1], "rail.travel_m", f"must contain 0 (the cell origin), got {r.travel_m}")

@@ -216,6 +216,10 @@ def test_configuration_faults_are_named(extrinsics, tmp_path):
     cfg.driver.realman.speed_percent = 70
     with pytest.raises(ConfigError, match="driver.realman.speed_percent"):
         validate(cfg)
+    cfg = BridgeConfig()
+    cfg.driver.realman.grasp_depth_m = 0.2  # 20 cm into the sofa under the cloth
+    with pytest.raises(ConfigError, match=r"driver.realman.grasp_depth_m: must be in \[0, 0.05\] m"):
+        validate(cfg)
 
 
 def test_the_tool_frame_is_selected_at_connect_and_the_offline_solver_uses_it(extrinsics):

@@ -116,6 +116,17 @@ def test_a_cell_the_arm_cannot_serve_is_refused_before_any_scene(tmp_path, capsy
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("section,key,value", [
+    ("arm", "carry_radius_m", 0.0), ("arm", "standoff_m", -0.1), ("arm", "base_above_surface_m", -0.2),
+    ("arm", "grasp_depth_m", 0.2), (None, "settle_after_place_s", -1.0), (None, "settle_after_place_s", 0.0),
+])
+def test_an_arm_or_judge_setting_outside_its_range_is_refused_naming_the_key(section, key, value):
+    cfg = TrialConfig()
+    setattr(getattr(cfg, section) if section else cfg, key, value)
+    with pytest.raises(ConfigError, match=rf"{section + '.' if section else ''}{key}: must be in"):
+        validate_trials(cfg)
+
+
 def test_the_default_cell_passes_its_preflight():
     preflight(validate_trials(TrialConfig()))  # raises ConfigError naming the key otherwise
     with pytest.raises(ConfigError, match="rail.centre_along_edge_m"):
