@@ -13,6 +13,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from graspall.config import require
+
+# How far below the seen surface point a pick may put the TCP (m): enough for the pads to straddle
+# the cloth, not so far that the fingers drive into the furniture under it. Every robot's grasp
+# depth (the sim's arm config, the real driver's) is held to it by ``validate_grasp_depth``.
+GRASP_DEPTH_RANGE_M = (0.0, 0.05)
+
+
+def validate_grasp_depth(depth_m: float, key: str) -> None:
+    """Raise ``ConfigError`` naming ``key`` when ``depth_m`` lies outside ``GRASP_DEPTH_RANGE_M``."""
+    lo, hi = GRASP_DEPTH_RANGE_M
+    require(lo <= depth_m <= hi, key,
+            f"must be in [{lo:g}, {hi:g}] m (the TCP just below the seen cloth, not into the furniture), got {depth_m}")
+
 
 class RobotError(RuntimeError):
     """A robot command could not be carried out; the message says what to do next."""

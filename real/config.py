@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from graspall.config import load_config, require
+from graspall.hal import validate_grasp_depth
 from graspall.protocol import TrialProtocol, validate_protocol
 
 RM65B_JOINT_LIMITS_DEG = [178.0, 130.0, 135.0, 178.0, 128.0, 360.0]
@@ -162,8 +163,7 @@ def validate(cfg: BridgeConfig) -> BridgeConfig:
                 f"{rail.speed_percent} % is above safety.max_speed_percent ({s.max_speed_percent} %) or not positive")
     require(r.carry_height_m > r.release_above_floor_m > 0, "driver.realman.carry_height_m",
             f"need carry_height_m > release_above_floor_m > 0, got {r.carry_height_m}, {r.release_above_floor_m}")
-    require(0 <= r.grasp_depth_m <= 0.05, "driver.realman.grasp_depth_m",
-            f"must be in [0, 0.05] m (the TCP just below the seen cloth, not into the furniture), got {r.grasp_depth_m}")
+    validate_grasp_depth(r.grasp_depth_m, "driver.realman.grasp_depth_m")
     require(0 <= r.raise_before_carry_m <= 0.3, "driver.realman.raise_before_carry_m",
             f"must be in [0, 0.3] m, got {r.raise_before_carry_m}")
     for key in ("speed_percent", "approach_speed_percent"):

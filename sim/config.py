@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from graspall.config import ConfigError, deep_merge, from_dict, load_config, project_path, read_yaml, require
+from graspall.hal import validate_grasp_depth
 from graspall.protocol import TrialProtocol, validate_protocol
 
 GARMENT_CATEGORIES: tuple[str, ...] = (
@@ -246,8 +247,7 @@ def validate_trials(cfg: "TrialConfig") -> "TrialConfig":
             f"must be in [0, 1.0] m (the rail in front of the furniture edge, not inside it), got {a.standoff_m}")
     require(0 <= a.base_above_surface_m <= 1.0, "arm.base_above_surface_m",
             f"must be in [0, 1.0] m (the pedestal puts the base over the seat or mattress), got {a.base_above_surface_m}")
-    require(0 <= a.grasp_depth_m <= 0.05, "arm.grasp_depth_m",
-            f"must be in [0, 0.05] m (the TCP just below the seen cloth, not into the furniture), got {a.grasp_depth_m}")
+    validate_grasp_depth(a.grasp_depth_m, "arm.grasp_depth_m")
     require(0 < cfg.settle_after_place_s <= 10, "settle_after_place_s",
             f"must be in (0, 10] s (the released garment falls before the judge looks), got {cfg.settle_after_place_s}")
     r = cfg.rail
