@@ -28,6 +28,9 @@ from sim.run import make_perception, run_parts, run_trials
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python run_sim.py", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/sim_trials.yaml")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="change one key of the config for this run (repeatable), e.g. arm.carry_height_m=0.65; "
+                         "checked as the file is")
     ap.add_argument("--perception", default=DEFAULT_CHECKPOINT,
                     help=f"a model checkpoint (default: the shipped GraspALL, {DEFAULT_CHECKPOINT}) "
                          "or 'oracle' (ground-truth masks)")
@@ -47,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
                          "same attempts for any count")
     args = ap.parse_args(argv)
     try:
-        cfg = load_config(TrialConfig, args.config)
+        cfg = load_config(TrialConfig, args.config, args.set)
         for key in ("strategy", "trials", "rounds"):
             if getattr(args, key) is not None:
                 setattr(cfg.protocol, key, getattr(args, key))

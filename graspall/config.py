@@ -133,13 +133,33 @@ def deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def load_config(cls: type[T], path: str | Path | None) -> T:
-    """Read a YAML file into ``cls``; ``None`` gives the defaults. Relative paths resolve by ``project_path``."""
-    if path is None:
+def parse_override(text: str) -> dict[str, Any]:
+    """``"section.key=value"`` as the nested mapping ``{"section": {"key": value}}``, the value read as YAML
+    (so ``0.65`` is a number, ``[1, 2]`` a list); for a run that changes one setting of a config file."""
+    dotted, sep, value = text.partition("=")
+    keys = dotted.strip().split(".")
+    if not sep or not all(keys):
+        raise ConfigError(f"--set {text!r}: expected SECTION.KEY=VALUE, e.g. arm.carry_height_m=0.65")
+    try:
+        out: Any = yaml.safe_load(value)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set {text!r}: the value is not valid YAML: {exc}") from None
+    for key in reversed(keys):
+        out = {key: out}
+    return out
+
+
+def load_config(cls: type[T], path: str | Path | None, overrides: list[str] | tuple[str, ...] = ()) -> T:
+    """Read a YAML file into ``cls``; ``None`` gives the defaults. Relative paths resolve by ``project_path``.
+    ``overrides`` (``parse_override`` texts) replace keys of the file before it is checked, so a mistyped key
+    is refused as in the file itself."""
+    if path is None and not overrides:
         return cls()
-    path = project_path(path)
-    data = read_yaml(path)
+    data = read_yaml(project_path(path)) if path is not None else {}
+    for text in overrides:
+        data = deep_merge(data, parse_override(text))
     try:
         return from_dict(cls, data)
     except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+        where = f"{project_path(path)}" if path is not None else "defaults"
+        raise ConfigError(f"{where}{' with --set ' + ', '.join(overrides) if overrides else ''}: {exc}") from None

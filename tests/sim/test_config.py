@@ -91,3 +91,25 @@ def test_cli_refuses_unwritable_output(tmp_path, capsys):
 def test_cli_refuses_non_positive_scene_count(tmp_path, capsys):
     assert generate_main(["--out", str(tmp_path / "ds"), "--scenes", "0"]) == 2
     assert "dataset.scenes" in capsys.readouterr().err
+
+
+def test_a_set_override_changes_one_key_of_the_file_and_leaves_the_rest():
+    from graspall.config import load_config
+    from sim.config import TrialConfig
+    base = load_config(TrialConfig, "configs/sim_trials.yaml")
+    cfg = load_config(TrialConfig, "configs/sim_trials.yaml", ["arm.carry_height_m=0.65", "protocol.bins=[[0, 60]]"])
+    assert cfg.arm.carry_height_m == 0.65 and cfg.protocol.bins == [[0, 60]]
+    assert cfg.arm.carry_radius_m == base.arm.carry_radius_m and cfg.baskets == base.baskets
+
+
+@pytest.mark.parametrize("text, message", [
+    ("arm.carry_hieght_m=0.65", r"carry_hieght_m.*allowed keys"),  # refused as in the file itself
+    ("arm.carry_height_m", r"SECTION\.KEY=VALUE"),
+    ("arm..x=1", r"SECTION\.KEY=VALUE"),
+    ("arm.carry_height_m=[0.6", r"not valid YAML"),
+])
+def test_a_bad_set_override_is_refused_naming_it(text, message):
+    from graspall.config import load_config
+    from sim.config import TrialConfig
+    with pytest.raises(ConfigError, match=message):
+        load_config(TrialConfig, "configs/sim_trials.yaml", [text])

@@ -172,6 +172,8 @@ def test_a_model_that_sees_nothing_while_a_garment_lies_there_fails_the_attempt(
     (["--perception", "/no/such/checkpoint.pt"], "does not exist"),
     (["--namer", "/no/such/namer.pt"], "--namer: checkpoint /no/such/namer.pt does not exist"),
     (["--namer", "checkpoints/graspall.pt"], "--namer: "),  # a segmentation checkpoint is no namer
+    (["--set", "arm.carry_hieght_m=0.65"], "carry_hieght_m"),  # a mistyped key, refused as in the file
+    (["--set", "arm.carry_radius_m=2"], "arm.carry_radius_m"),  # validated as the file is
 ])
 def test_run_sim_refuses_bad_input_before_running(args, message, capsys, tmp_path):
     import run_sim
