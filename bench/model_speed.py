@@ -29,7 +29,7 @@ import torch
 from bench.report import report
 from graspall.config import load_config
 from graspall.evaluate import flops, frames_per_second
-from graspall.export import OnnxModel, export_model, session_options
+from graspall.export import OnnxModel, export_model, session_options, with_fixed_batch
 from graspall.model import build_model, count_parameters
 from graspall.model.config import ExperimentConfig
 from graspall.protocol import TrialProtocol
@@ -79,12 +79,15 @@ def onnx_part_times(path: str | Path, size: int, runs: int, threads: int) -> dic
     """Median milliseconds per frame that ONNX Runtime's profiler gives each part of an exported model: by
     the top-level module a node's name starts with (``parts``; nodes outside any module are
     "(between parts)") and by operator type (``operators``), plus the kernels' sum (``(all kernels)``);
-    one random frame of ``size``, the first ten runs left out as warm-up."""
+    one random frame of ``size``, the first ten runs left out as warm-up. The graph is the one ``OnnxModel``
+    runs a single frame with: the file's, fixed to one frame (``with_fixed_batch``)."""
+    import onnx
     import onnxruntime as ort
     with tempfile.TemporaryDirectory() as tmp:
         opts = session_options(threads)  # as the project runs a model, with the profiler on
         opts.enable_profiling, opts.profile_file_prefix = True, str(Path(tmp) / "profile")
-        session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        one_frame = with_fixed_batch(onnx.load(str(path)), 1).SerializeToString()
+        session = ort.InferenceSession(one_frame, opts, providers=["CPUExecutionProvider"])
         rng = np.random.default_rng(0)
         feeds = {i.name: rng.random((1, i.shape[1], size, size), dtype=np.float32) for i in session.get_inputs()}
         for _ in range(runs + 10):

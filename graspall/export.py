@@ -93,23 +93,61 @@ def session_options(threads: int | None = None):
     return opts
 
 
+FIXED_BATCH_SESSIONS = 4  # batch sizes that get a graph of their own; any other runs the dynamic one
+
+
+def with_fixed_batch(proto, batch: int):
+    """A copy of an exported model (an ``onnx.ModelProto``) whose inputs and outputs have ``batch`` rows
+    instead of a free batch axis.
+
+    ONNX Runtime can then fold the shape arithmetic the tracer left in the graph (the attentions'
+    reshapes, the PLC's indexing) into constants: a 256 x 256 frame of the shipped GraspALL took
+    8.21 ms instead of 8.75 (``bench.model_speed``, back to back), the logits the same to about 1e-6.
+    """
+    fixed = type(proto)()
+    fixed.CopyFrom(proto)
+    for value in list(fixed.graph.input) + list(fixed.graph.output):
+        dim = value.type.tensor_type.shape.dim[0]
+        dim.ClearField("dim_param")
+        dim.dim_value = batch
+    return fixed
+
+
 class OnnxModel:
-    """An exported model run by ONNX Runtime, called like the torch model: (rgb, depth) tensors -> logits."""
+    """An exported model run by ONNX Runtime, called like the torch model: (rgb, depth) tensors -> logits.
+
+    The file's graph takes any batch size; the first few batch sizes a caller uses (one frame, the
+    loop's eight turns) each get a session of the same graph fixed to that size, which runs faster.
+    """
 
     def __init__(self, path: str | Path, threads: int | None = None):
-        _, ort = _deploy_modules()
-        self.path = Path(path)
+        onnx, _ = _deploy_modules()
+        self.path, self.threads = Path(path), threads
         try:
-            self.session = ort.InferenceSession(str(self.path), session_options(threads),
-                                                providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own types for a missing or corrupt file
+            self.proto = onnx.load(str(self.path))
+            self.session = self._session_of(self.proto.SerializeToString())
+        except Exception as exc:  # onnx and onnxruntime raise their own types for a missing or corrupt file
             raise CheckpointError(f"{self.path}: not a loadable ONNX model ({type(exc).__name__}: {exc})") from exc
         self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
         self.inputs = [i.name for i in self.session.get_inputs()]  # RGB only: the exporter drops the unused depth
+        self.by_batch: dict[int, Any] = {}
+
+    def _session_of(self, model_bytes: bytes):
+        _, ort = _deploy_modules()
+        return ort.InferenceSession(model_bytes, session_options(self.threads), providers=["CPUExecutionProvider"])
+
+    def session_for(self, batch: int):
+        """The session that runs ``batch`` frames: one fixed to that size where there is room, else the dynamic one."""
+        if batch not in self.by_batch:
+            if len(self.by_batch) >= FIXED_BATCH_SESSIONS:
+                return self.session
+            self.by_batch[batch] = self._session_of(with_fixed_batch(self.proto, batch).SerializeToString())
+        return self.by_batch[batch]
 
     def __call__(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
         given = {"rgb": rgb, "depth": depth}
-        out = self.session.run(["logits"], {k: given[k].numpy().astype(np.float32, copy=False) for k in self.inputs})[0]
+        feed = {k: given[k].numpy().astype(np.float32, copy=False) for k in self.inputs}
+        out = self.session_for(int(rgb.shape[0])).run(["logits"], feed)[0]
         return torch.from_numpy(out)
 
     def eval(self) -> "OnnxModel":
@@ -117,8 +155,7 @@ class OnnxModel:
 
     def parameters_count(self) -> int:
         """Weights in the graph (its initializers)."""
-        onnx, _ = _deploy_modules()
-        return int(sum(np.prod(t.dims) for t in onnx.load(str(self.path)).graph.initializer))
+        return int(sum(np.prod(t.dims) for t in self.proto.graph.initializer))
 
 
 def load_onnx(path: str | Path, threads: int | None = None) -> tuple[OnnxModel, ExperimentConfig, dict[str, Any]]:

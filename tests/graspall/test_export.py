@@ -41,6 +41,22 @@ def test_the_exported_model_predicts_what_the_checkpoint_predicts_in_every_light
     assert agree / pixels >= 0.999 and worst <= 1e-3, (agree / pixels, worst)
 
 
+def test_each_batch_size_runs_a_graph_fixed_to_it_that_predicts_what_the_files_graph_does(exported):
+    from graspall.export import FIXED_BATCH_SESSIONS
+    model, cfg, _ = load_onnx(exported["graspall"])
+    s = cfg.model.input_size
+    gen = torch.Generator().manual_seed(0)
+    sizes = list(range(1, FIXED_BATCH_SESSIONS + 3))  # more sizes than get a graph of their own
+    for batch in sizes:
+        rgb, depth = torch.rand(batch, 3, s, s, generator=gen), torch.rand(batch, 2, s, s, generator=gen)
+        feed = {k: v.numpy() for k, v in (("rgb", rgb), ("depth", depth)) if k in model.inputs}
+        dynamic = model.session.run(["logits"], feed)[0]
+        got = model(rgb, depth).numpy()
+        assert got.shape == dynamic.shape and np.abs(got - dynamic).max() <= 1e-4, batch
+    assert sorted(model.by_batch) == sizes[:FIXED_BATCH_SESSIONS]
+    assert model.session_for(max(sizes) + 1) is model.session  # the rest run the file's own graph
+
+
 def test_an_onnx_file_is_inference_only_and_must_carry_its_metadata(exported, tmp_path, capsys):
     with pytest.raises(CheckpointError, match="inference only"):
         load_model(exported["graspall"])
