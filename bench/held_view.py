@@ -29,6 +29,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from bench.one_garment import one_garment_scene, oracle_pick
 from bench.report import figure_path, report
 from graspall import DEFAULT_CHECKPOINT
 from graspall.config import ConfigError, load_config
@@ -78,31 +79,17 @@ def silhouette_feature(mask: np.ndarray) -> np.ndarray | None:
 def _scene(job: dict) -> dict | None:
     """One scene: the overhead decision, then the held garment's side view; None if the pick held nothing."""
     import torch
-    from graspall.grasp import deproject
     from graspall.loop import GraspLoop
     from graspall.segmenter import ModelSegmenter
-    from sim.backend import OracleSegmenter, SimRobot
-    from sim.lighting import sample_ladder
-    from sim.trials import TrialWorld
     torch.set_num_threads(1)
     cfg, category = job["cfg"], job["category"]
     names = list(cfg.world.scene.categories)
-    tw = TrialWorld(cfg)
+    tw, robot, obs = one_garment_scene(cfg, job["seed"], job["index"], category)
     try:
-        rng = np.random.default_rng([job["seed"], job["index"]])
-        tw.new_scene(rng, categories=[category])
-        robot = SimRobot(tw, rng)
-        ladder = sample_ladder(cfg.world.lighting, rng)
-        robot.set_light(ladder[int(rng.integers(len(ladder)))])
-        obs = robot.observe()
         model = ModelSegmenter(job["checkpoint"], class_names=names)
         _, seen = GraspLoop(robot, model, names, cfg.protocol).plan(obs)
         overhead = names[seen.class_id - 1] if seen is not None and seen.class_id else None
-        _, g = GraspLoop(robot, OracleSegmenter(robot), names, cfg.protocol).plan(obs)
-        if g is None:
-            return None
-        point = deproject(g.u, g.v, obs.depth[g.v, g.u], obs.intrinsics, obs.T_base_cam)
-        if not robot.pick(point, cfg.protocol.approach_height_m).holding:
+        if oracle_pick(cfg, robot, obs):
             return None
         held = {}
 

@@ -1,0 +1,44 @@
+"""One-garment trial scenes picked with perfect masks: what the placement and held-view benchmarks share.
+
+A scene is drawn from the stream (seed, index), laid in the cell's pick area as the trials lay it,
+and lit by a random setting of its own ladder; the oracle's plan (the protocol's strategy on the
+simulator's masks) chooses the grasp point, as ``run_sim.py --perception oracle`` would.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from sim.config import TrialConfig
+
+
+def one_garment_scene(cfg: TrialConfig, seed: int, index: int, category: str):
+    """``(trial world, robot, observation)`` of a settled scene holding one ``category`` garment (close the world
+    when done)."""
+    from sim.backend import SimRobot
+    from sim.lighting import sample_ladder
+    from sim.trials import TrialWorld
+    tw = TrialWorld(cfg)
+    try:
+        rng = np.random.default_rng([seed, index])
+        tw.new_scene(rng, categories=[category])
+        robot = SimRobot(tw, rng)
+        ladder = sample_ladder(cfg.world.lighting, rng)
+        robot.set_light(ladder[int(rng.integers(len(ladder)))])
+        return tw, robot, robot.observe()
+    except BaseException:
+        tw.close()
+        raise
+
+
+def oracle_pick(cfg: TrialConfig, robot, observation) -> str:
+    """Pick the garment where the oracle's plan says; '' when the gripper holds it, else why not."""
+    from graspall.grasp import deproject
+    from graspall.loop import GraspLoop
+    from sim.backend import OracleSegmenter
+    names = list(cfg.world.scene.categories)
+    _, g = GraspLoop(robot, OracleSegmenter(robot), names, cfg.protocol).plan(observation)
+    if g is None:
+        return "no grasp point"
+    point = deproject(g.u, g.v, observation.depth[g.v, g.u], observation.intrinsics, observation.T_base_cam)
+    pick = robot.pick(point, cfg.protocol.approach_height_m)
+    return "" if pick.holding else (pick.reason or "nothing held")
