@@ -84,8 +84,7 @@ def _scene(job: dict) -> dict | None:
     torch.set_num_threads(1)
     cfg, category = job["cfg"], job["category"]
     names = list(cfg.world.scene.categories)
-    tw, robot, obs = one_garment_scene(cfg, job["seed"], job["index"], category)
-    try:
+    with one_garment_scene(cfg, job["seed"], job["index"], category) as (tw, robot, obs):
         model = ModelSegmenter(job["checkpoint"], class_names=names)
         _, seen = GraspLoop(robot, model, names, cfg.protocol).plan(obs)
         overhead = names[seen.class_id - 1] if seen is not None and seen.class_id else None
@@ -103,8 +102,6 @@ def _scene(job: dict) -> dict | None:
         feature = silhouette_feature(held["mask"]) if "mask" in held else None
         return {"index": job["index"], "category": category, "overhead": overhead, "feature": None if feature is None else feature.tolist(),
                 "rgb": held.get("rgb"), "mask": held.get("mask")}
-    finally:
-        tw.close()
 
 
 def nearest_neighbour_names(features: np.ndarray, labels: list[str]) -> list[str]:

@@ -47,9 +47,8 @@ def draped_share(vertices: np.ndarray, basket) -> float:
 def _scene(job: dict) -> dict:
     """Pick one garment with perfect masks, place it in its tub, judge it."""
     cfg, category = job["cfg"], job["category"]
-    tw, robot, obs = one_garment_scene(cfg, job["seed"], job["index"], category)
     row = {"index": job["index"], "category": category}
-    try:
+    with one_garment_scene(cfg, job["seed"], job["index"], category) as (tw, robot, obs):
         why = oracle_pick(cfg, robot, obs)
         if why:
             return {**row, "picked": False, "reason": why}
@@ -65,8 +64,6 @@ def _scene(job: dict) -> dict:
         seen = {f"{k}_before_lowering": round(v, 4) for k, v in over.items()}  # none if it never got over the tub
         return {**row, "picked": True, "landed": o.success, "reason": o.reason, "inside": round(o.inside_fraction, 4),
                 "inside_before_lowering": None, "draped_before_lowering": None, **seen}
-    finally:
-        tw.close()
 
 
 def summarise(rows: list[dict], categories: list[str]) -> dict:

@@ -6,14 +6,18 @@ simulator's masks) chooses the grasp point, as ``run_sim.py --perception oracle`
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import numpy as np
 
 from sim.config import TrialConfig
 
 
-def one_garment_scene(cfg: TrialConfig, seed: int, index: int, category: str):
-    """``(trial world, robot, observation)`` of a settled scene holding one ``category`` garment (close the world
-    when done)."""
+@contextmanager
+def one_garment_scene(cfg: TrialConfig, seed: int, index: int, category: str) -> Iterator[tuple]:
+    """``(trial world, robot, observation)`` of a settled scene holding one ``category`` garment; the world is
+    closed when the block ends."""
     from sim.backend import SimRobot
     from sim.lighting import sample_ladder
     from sim.trials import TrialWorld
@@ -24,10 +28,9 @@ def one_garment_scene(cfg: TrialConfig, seed: int, index: int, category: str):
         robot = SimRobot(tw, rng)
         ladder = sample_ladder(cfg.world.lighting, rng)
         robot.set_light(ladder[int(rng.integers(len(ladder)))])
-        return tw, robot, robot.observe()
-    except BaseException:
+        yield tw, robot, robot.observe()
+    finally:
         tw.close()
-        raise
 
 
 def oracle_pick(cfg: TrialConfig, robot, observation) -> str:

@@ -155,11 +155,12 @@ def load_config(cls: type[T], path: str | Path | None, overrides: list[str] | tu
     is refused as in the file itself."""
     if path is None and not overrides:
         return cls()
-    data = read_yaml(project_path(path)) if path is not None else {}
+    source = project_path(path) if path is not None else None
+    data = read_yaml(source) if source is not None else {}
     for text in overrides:
         data = deep_merge(data, parse_override(text))
     try:
         return from_dict(cls, data)
     except ConfigError as exc:
-        where = f"{project_path(path)}" if path is not None else "defaults"
+        where = str(source) if source is not None else "defaults"
         raise ConfigError(f"{where}{' with --set ' + ', '.join(overrides) if overrides else ''}: {exc}") from None
