@@ -6,8 +6,8 @@ trial scenes (the categories in turn, laid and lit as in ``bench.held_view``), p
 where the oracle's plan says and places it in its own tub, then judges it as the trials do (more
 than ``baskets.inside_fraction`` of its cloth inside). The trials' own oracle runs see a long
 garment fail to land a few times in 135 attempts; this measures the placement with one garment
-at a time, so a change of the cell (``--set``, e.g. ``baskets.lay_m=0``: how far the lowering moves
-across the tub) can be compared on the same scenes; a change that leaves the pick alone leaves
+at a time, so a change of the cell (``--set``, e.g. ``baskets.lower_end_far_m=-0.1``: where over the tub
+the gripper opens) can be compared on the same scenes; a change that leaves the pick alone leaves
 everything up to the carry the same.
 
 Over the tub, before the lowering, it also records where the held cloth is: the share of its
@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--per-category", type=int, default=16, help="scenes per category (default: %(default)s)")
     ap.add_argument("--seed", type=int, default=70_707, help="the scenes' seed (no other run uses it)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                    help="change one key of the config for this run (repeatable), e.g. baskets.lay_m=0")
+                    help="change one key of the config for this run (repeatable), e.g. baskets.lower_end_far_m=-0.1")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", default=DEFAULT_OUT)
     args = ap.parse_args(argv)

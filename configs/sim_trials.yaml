@@ -51,7 +51,8 @@ baskets:
   row_offset_m: 0.36          # tub centres behind the rail
   floor_below_base_m: 0.45
   release_above_floor_m: 0.1
-  lay_m: 0.2
+  lower_start_far_m: 0.1       # the swing ends this far from the tub's middle towards its far side
+  lower_end_far_m: 0.05        # the gripper opens here (negative: the near side): draped cloth is not slid out
 world:
   scene:
     garments_min: 1

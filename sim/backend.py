@@ -250,9 +250,9 @@ def plan_place(tub_floor: np.ndarray, heading: np.ndarray, cfg: TrialConfig,
     ``tub_floor`` is the middle of the tub's floor relative to the carriage where it will stop,
     ``heading`` the (x, y) direction the arm faces now. The carry pose holds the gripper level
     at ``carry_height_m``, ``carry_radius_m`` from the arm's axis that way, so the cloth hangs as
-    high as the arm can hold it; over the tub the arm swings to the far side and goes down and
-    across the tub, as nearly top-down as it reaches, to ``release_above_floor_m`` over the
-    floor, so the garment rests in the tub before the fingers open. Returns (carry pose, over
+    high as the arm can hold it; over the tub the arm swings to the far side and goes down, as
+    nearly top-down as it reaches and still on the far side of the middle, to
+    ``release_above_floor_m`` over the floor, so the garment rests in the tub before the fingers open. Returns (carry pose, over
     the tub, the lowering waypoints).
     """
     a, b = cfg.arm, cfg.baskets
@@ -261,7 +261,7 @@ def plan_place(tub_floor: np.ndarray, heading: np.ndarray, cfg: TrialConfig,
     try:
         carry_here = solve_grasp(np.array([*(a.carry_radius_m * d), a.carry_height_m]), q_seed, (90.0, 80.0, 65.0, 50.0))[0].q
         over, *lowering = _lowering_path(tuple(np.round(tub_floor, 6)), a.carry_height_m, b.release_above_floor_m,
-                                         b.lay_m)
+                                         b.lower_start_far_m, b.lower_end_far_m)
     except UnreachableError as exc:
         return str(exc)
     return carry_here, over, lowering
@@ -269,9 +269,10 @@ def plan_place(tub_floor: np.ndarray, heading: np.ndarray, cfg: TrialConfig,
 
 @functools.lru_cache(maxsize=64)
 def _lowering_path(tub_floor: tuple[float, float, float], carry_height_m: float, release_above_floor_m: float,
-                   lay_m: float) -> list[np.ndarray]:
-    """Joints over the tub's far side at the carry height, gripper level, then down and across to the near
-    side (closer to the arm's axis, where it reaches lowest), as nearly top-down as the arm reaches.
+                   start_far_m: float, end_far_m: float) -> list[np.ndarray]:
+    """Joints over the tub's far side (``start_far_m`` from its middle, away from the arm's axis) at the carry
+    height, gripper level, then down to the release height ``end_far_m`` from the middle, as nearly top-down
+    as the arm reaches (it reaches lowest nearer its axis).
 
     It depends on the tub's place relative to the carriage only, which is the same for every tub
     the rail stops in front of, so it is solved once (from a fixed seed, so the answer never
@@ -283,7 +284,7 @@ def _lowering_path(tub_floor: tuple[float, float, float], carry_height_m: float,
     heights = np.linspace(carry_height_m, floor[2] + release_above_floor_m, 3)
     path, seed = [], HOME_Q
     for i, z in enumerate(heights):
-        xy = floor[:2] + inward * lay_m * (i / (len(heights) - 1) - 0.5)
+        xy = floor[:2] - inward * (start_far_m + (end_far_m - start_far_m) * i / (len(heights) - 1))
         seed = solve_grasp(np.array([*xy, z]), seed, PLACE_TILTS_DEG if i else tuple(reversed(PLACE_TILTS_DEG)))[0].q
         path.append(seed)
     return path

@@ -278,7 +278,11 @@ def validate_trials(cfg: "TrialConfig") -> "TrialConfig":
             f"got {b.row_offset_m - b.depth_m / 2:.3f}")
     require(0 < b.release_above_floor_m < b.floor_below_base_m, "baskets.release_above_floor_m",
             f"must be in (0, floor_below_base_m = {b.floor_below_base_m}) m, got {b.release_above_floor_m}")
-    require(0 <= b.lay_m <= b.depth_m - 0.1, "baskets.lay_m", f"must be in [0, depth_m - 0.1] m, got {b.lay_m}")
+    inner = b.depth_m / 2 - 0.05  # the fingers stay 5 cm inside the walls
+    for key in ("lower_start_far_m", "lower_end_far_m"):
+        require(-inner <= getattr(b, key) <= inner, f"baskets.{key}",
+                f"must be in [-(depth_m / 2 - 0.05), depth_m / 2 - 0.05] = [{-inner:.3f}, {inner:.3f}] m, "
+                f"got {getattr(b, key)}")
     require(a.swing_settle_s >= 0, "arm.swing_settle_s", f"must be >= 0 s, got {a.swing_settle_s}")
     require(0 < b.inside_fraction < 1, "baskets.inside_fraction", f"must be in (0, 1), got {b.inside_fraction}")
     rest = cfg.rest
@@ -379,8 +383,11 @@ class BasketConfig:
     row_offset_m: float = 0.36  # tub centres this far behind the rail line (cell -x)
     floor_below_base_m: float = 0.45  # tub floor this far below the arm base (the stand's height follows)
     release_above_floor_m: float = 0.1  # TCP above the tub floor when the gripper opens: the cloth rests there
-    lay_m: float = 0.2  # while lowering, the TCP moves this far across the tub, far side to near side, laying
-    # the cloth along the tub's depth (its longer side) instead of heaping it across its width
+    # Lowering (docs/cell.md, "The placement alone"): the swing ends over the tub's far side, where the
+    # cloth trailing over the near wall is pulled in; the gripper opens still on the far side of the middle,
+    # since moving on towards the near wall slides draped cloth out over it.
+    lower_start_far_m: float = 0.1  # TCP this far from the tub's middle towards its far side at the carry height
+    lower_end_far_m: float = 0.05  # and this far (negative: towards the near side) when the gripper opens
     inside_fraction: float = 0.5  # success: more than this share of the garment's vertices in its tub
 
 

@@ -43,7 +43,7 @@ def test_the_summary_scores_placed_garments_per_category_and_keeps_failed_picks_
 @pytest.mark.parametrize("argv, message", [
     (["--categories", "top,cape"], "cape"),
     (["--per-category", "0"], "positive"),
-    (["--set", "baskets.lay_m=0.5"], "baskets.lay_m"),
+    (["--set", "baskets.lower_end_far_m=0.5"], "baskets.lower_end_far_m"),
     (["--set", "baskets.lay=0.1"], "lay"),
     (["--set", "lay_m"], "SECTION.KEY=VALUE"),
 ])

@@ -103,6 +103,8 @@ def test_the_depth_optimal_point_keeps_clear_of_a_neighbouring_garment():
     ("pick_area:\n  reach_m: [0.2, 0.7]\n", "cannot pick"),
     ("baskets:\n  row_offset_m: 0.8\n", "cannot lower"),
     ("baskets:\n  gap_m: -0.05\n", "baskets.gap_m"),
+    ("baskets:\n  lower_end_far_m: 0.2\n", "baskets.lower_end_far_m"),
+    ("baskets:\n  lower_start_far_m: -0.3\n", "baskets.lower_start_far_m"),
     ("rail:\n  travel_m: [-0.4, 0.4]\n", "rail.travel_m"),
     ("pick_area:\n  drop_reach_m: [0.1, 0.3]\n", "pick_area.drop_reach_m"),
     ("baskets:\n  row_offset_m: 0.25\n", "overlap the pedestal"),
