@@ -252,8 +252,8 @@ def plan_place(tub_floor: np.ndarray, heading: np.ndarray, cfg: TrialConfig,
     at ``carry_height_m``, ``carry_radius_m`` from the arm's axis that way, so the cloth hangs as
     high as the arm can hold it; over the tub the arm swings to the far side and goes down, as
     nearly top-down as it reaches and still on the far side of the middle, to
-    ``release_above_floor_m`` over the floor, so the garment rests in the tub before the fingers open. Returns (carry pose, over
-    the tub, the lowering waypoints).
+    ``release_above_floor_m`` over the floor, so the garment rests in the tub before the fingers
+    open. Returns (carry pose, over the tub, the lowering waypoints).
     """
     a, b = cfg.arm, cfg.baskets
     d = np.asarray(heading, dtype=np.float64)[:2]
