@@ -282,9 +282,10 @@ def _lowering_path(tub_floor: tuple[float, float, float], carry_height_m: float,
     floor = np.array(tub_floor)
     inward = -floor[:2] / max(np.linalg.norm(floor[:2]), 1e-9)
     heights = np.linspace(carry_height_m, floor[2] + release_above_floor_m, 3)
+    towards_far = np.linspace(start_far_m, end_far_m, len(heights))
     path, seed = [], HOME_Q
-    for i, z in enumerate(heights):
-        xy = floor[:2] - inward * (start_far_m + (end_far_m - start_far_m) * i / (len(heights) - 1))
+    for i, (z, far) in enumerate(zip(heights, towards_far)):
+        xy = floor[:2] - inward * far
         seed = solve_grasp(np.array([*xy, z]), seed, PLACE_TILTS_DEG if i else tuple(reversed(PLACE_TILTS_DEG)))[0].q
         path.append(seed)
     return path
