@@ -3,7 +3,8 @@
 ``depth_optimal`` is the paper's search: the class with the largest area; the k pixels of
 it nearest the camera; of those, the one nearest the centre of the class region's
 minimum-area rectangle. ``geometric_centre`` is the baseline it improves on: the centre
-of that rectangle itself, wherever it falls. ``instance_class`` decides the basket from
+of that rectangle itself, wherever it falls (except where a pick of the scene has already
+failed). ``instance_class`` decides the basket from
 the garment under the chosen pixel (ours; the paper uses the largest class), ``plan_grasp``
 puts the two together the way the grasp loop does, with an optional closer look (the
 segmenter run again on a window around the chosen pixel). ``lifted_votes`` and
@@ -85,21 +86,36 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
     return GraspPixel(int(u[best]), int(v[best]), c, int(region.sum()), centre)
 
 
-def geometric_centre(mask: np.ndarray, depth: np.ndarray) -> GraspPixel:
-    """The baseline: the centre of the largest class's minimum-area rectangle, on the garment or not."""
+def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray | None = None) -> GraspPixel:
+    """The baseline: the centre of the largest class's minimum-area rectangle, on the garment or not.
+
+    ``excluded`` (H, W bool) are pixels the grasp may not be put on (where an earlier pick of the
+    scene failed). A centre off the garment stays where it is, as the paper's baseline has it, but
+    once a pick there has failed the same centre would come back unchanged (its bare pixels are
+    nobody's to remove), so an excluded centre gives way to the region's pixel nearest to it.
+    """
     valid = depth > 0
     c, region = _largest_class(mask, valid)
     centre = _rect_centre(region)
     h, w = mask.shape
     u, v = int(np.clip(round(centre[0]), 0, w - 1)), int(np.clip(round(centre[1]), 0, h - 1))
+    if excluded is not None and excluded[v, u]:
+        rows, cols = np.nonzero(region & ~excluded)
+        if not len(rows):
+            raise NoGraspError("every pixel of the largest class lies where an earlier pick failed")
+        i = int(np.argmin(np.hypot(cols - centre[0], rows - centre[1])))
+        u, v = int(cols[i]), int(rows[i])
     return GraspPixel(u, v, c, int(region.sum()), centre)
 
 
-def choose(strategy: str, mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0) -> GraspPixel:
+def choose(strategy: str, mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0,
+           excluded: np.ndarray | None = None) -> GraspPixel:
+    """The strategy's grasp pixel in ``mask``; ``excluded`` pixels (failed picks' surroundings) are never
+    chosen (depth-optimal searches only garment pixels, and the caller has cleared those from ``mask``)."""
     if strategy == "depth-optimal":
         return depth_optimal(mask, depth, k, clearance_px)
     if strategy == "centre":
-        return geometric_centre(mask, depth)
+        return geometric_centre(mask, depth, excluded)
     raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")
 
 
@@ -152,7 +168,8 @@ def look_window(u: int, v: int, side_px: float, shape: tuple[int, int]) -> Windo
 def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: float, strategy: str, k: int,
                clearance_m: float, decision_radius_m: float, closer_look_m: float = 0.0,
                look: Callable[[Window], np.ndarray] | None = None,
-               name: Callable[[np.ndarray, int, int], int | None] | None = None) -> GraspPixel | None:
+               name: Callable[[np.ndarray, int, int], int | None] | None = None,
+               excluded: np.ndarray | None = None) -> GraspPixel | None:
     """The grasp pixel searched in ``searched`` and the basket class of the garment under it; None if none.
 
     ``seen`` is the whole frame's segmentation (the grasped garment may run past the searched
@@ -162,12 +179,13 @@ def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: fl
     segmentation), the vote on a second segmentation of a square that many metres wide around
     the pixel (the network sees the grasped garment at up to twice the size); else the vote of
     ``seen`` (``instance_class``). Off every garment (the centre strategy's pixel can be), the
-    class stays the searched region's.
+    class stays the searched region's. ``excluded`` (H, W bool) are pixels no grasp may go to (where a
+    pick of this scene failed), cleared from ``searched`` by the caller.
     """
     garment = (searched > 0) & (searched != 255) & (depth > 0)
     clearance_px = clearance_m * fx / float(np.median(depth[garment])) if garment.any() and clearance_m > 0 else 0.0
     try:
-        g = choose(strategy, searched, depth, k, clearance_px)
+        g = choose(strategy, searched, depth, k, clearance_px, excluded)
     except NoGraspError:
         return None
     if name is not None:

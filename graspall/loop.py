@@ -112,10 +112,10 @@ class GraspLoop:
         pr = self.protocol
         seen = self._segment(obs)
         points = base_points(obs)
-        keep = workspace_mask(obs.depth, points, self.robot.workspace)
+        excluded = np.zeros(obs.depth.shape, dtype=bool)
         for p in self._failed_points:
-            keep &= np.linalg.norm(points - p, axis=-1) > pr.retry_exclusion_m
-        mask = np.where(keep, seen, 0).astype(np.uint8)
+            excluded |= np.linalg.norm(points - p, axis=-1) <= pr.retry_exclusion_m
+        mask = np.where(workspace_mask(obs.depth, points, self.robot.workspace) & ~excluded, seen, 0).astype(np.uint8)
         def look(window: Window) -> np.ndarray:
             return self.segmenter.segment(obs, window, pr.segmentation_turns)
         name = None
@@ -123,7 +123,7 @@ class GraspLoop:
             def name(whole: np.ndarray, u: int, v: int) -> int | None:
                 return self.namer.name(obs, whole, u, v, pr.segmentation_turns)
         g = plan_grasp(seen, mask, obs.depth, float(obs.intrinsics[0, 0]), pr.strategy, pr.k, pr.clearance_m,
-                       pr.decision_radius_m, pr.closer_look_m, look, name)
+                       pr.decision_radius_m, pr.closer_look_m, look, name, excluded)
         return seen, mask, g
 
     def _segment(self, obs: Observation) -> np.ndarray:

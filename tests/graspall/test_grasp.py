@@ -50,6 +50,24 @@ def test_centre_strategy_takes_the_rectangle_centre_even_off_the_garment():
     assert mask[d.v, d.u] == 1, "depth-optimal stays on the garment"
 
 
+def test_an_excluded_centre_gives_way_to_the_nearest_garment_pixel():
+    mask = np.zeros((30, 30), np.uint8)
+    depth = np.full((30, 30), 1.0, np.float32)
+    mask[2:29, 2:8] = 1  # the two legs again: the centre (15, 15) is bare
+    mask[2:29, 23:29] = 1
+    rows, cols = np.ogrid[:30, :30]
+    excluded = (cols - 15) ** 2 + (rows - 15) ** 2 <= 9  # a pick at the centre came up empty
+    g = geometric_centre(mask, depth, excluded)
+    assert mask[g.v, g.u] == 1 and not excluded[g.v, g.u]
+    assert np.hypot(g.u - 15, g.v - 15) == pytest.approx(8.0)  # an inner edge of a leg, level with the centre
+    assert (geometric_centre(mask, depth, np.zeros_like(excluded)).u, g.centre) == (15, (15.0, 15.0))
+    far = np.zeros_like(excluded)
+    far[0, 0] = True
+    assert (geometric_centre(mask, depth, far).u, geometric_centre(mask, depth, far).v) == (15, 15)
+    with pytest.raises(NoGraspError, match="earlier pick failed"):
+        geometric_centre(mask, depth, excluded | (mask == 1))
+
+
 def test_invalid_depth_and_ignore_are_never_chosen():
     mask, depth = _scene()
     depth[8:12, 30:34] = 0.0  # the fold's depth is missing
@@ -76,26 +94,32 @@ def test_deproject_inverts_the_pinhole_projection():
         deproject(1, 1, 0.0, K, T)
 
 
-def test_loop_does_not_ask_for_a_failed_point_again():
+def _table_robot(cloth: np.ndarray | None = None):
+    """A camera 1 m above a flat table (40 x 40 px, 50 px per m there); a pick holds cloth only where the
+    ``cloth`` mask is set under its point (None: every pick comes up empty)."""
     from graspall.hal import Observation, PickResult, PlaceResult, Robot
-    from graspall.loop import GraspLoop
 
-    class FakeRobot(Robot):
-        """A camera 1 m above a flat table; every pick comes up empty."""
+    class TableRobot(Robot):
         def __init__(self):
             self.picks = []
         baskets = property(lambda self: ["cloth"])
         def observe(self):
-            T = np.eye(4)
             K = np.array([[50.0, 0, 19.5], [0, 50.0, 19.5], [0, 0, 1]])
-            return Observation(np.zeros((40, 40, 3), np.uint8), np.full((40, 40), 1.0, np.float32), K, T, 0.0)
+            return Observation(np.zeros((40, 40, 3), np.uint8), np.full((40, 40), 1.0, np.float32), K, np.eye(4), 0.0)
         def pick(self, point_base, approach_height_m=0.12):
             self.picks.append(np.array(point_base))
-            return PickResult(False, "nothing between the fingers")
+            u, v = (np.array(point_base[:2]) * 50.0 + 19.5).round().astype(int)
+            held = cloth is not None and bool(cloth[v, u])
+            return PickResult(held, "" if held else "nothing between the fingers")
         def place(self, basket):
-            return PlaceResult(False, basket)
+            return PlaceResult(True, basket)
         def home(self): pass
         def stop(self): pass
+    return TableRobot()
+
+
+def test_loop_does_not_ask_for_a_failed_point_again():
+    from graspall.loop import GraspLoop
 
     class Seg:
         def __init__(self):
@@ -107,7 +131,7 @@ def test_loop_does_not_ask_for_a_failed_point_again():
             m[5:35, 5:35] = 1
             return m
 
-    robot, seg = FakeRobot(), Seg()
+    robot, seg = _table_robot(), Seg()
     attempts = GraspLoop(robot, seg, ["cloth"], max_attempts=3).run()
     assert len(attempts) == 3 and all(not a.holding for a in attempts)
     gaps = [np.linalg.norm(a - b) for i, a in enumerate(robot.picks) for b in robot.picks[:i]]
@@ -117,6 +141,23 @@ def test_loop_does_not_ask_for_a_failed_point_again():
     assert seg.turns[-1] == 1
     with pytest.raises(ConfigError, match="segmentation_turns"):
         validate_protocol(TrialProtocol(segmentation_turns=9))
+
+
+def test_centre_retry_after_an_empty_pick_on_bare_cloth_goes_onto_the_garment():
+    from graspall.loop import GraspLoop
+
+    LEGS = np.zeros((40, 40), np.uint8)  # a two-legged garment: its rectangle's centre is bare table
+    LEGS[5:35, 5:12] = 1
+    LEGS[5:35, 28:35] = 1
+
+    class Seg:
+        def segment(self, obs, window=None, turns=1):
+            return LEGS.copy()
+
+    robot = _table_robot(LEGS)
+    attempts = GraspLoop(robot, Seg(), ["cloth"], TrialProtocol(strategy="centre"), max_attempts=2).run()
+    assert not attempts[0].holding and attempts[0].pixel == (20, 20)  # the paper's bare centre, first
+    assert attempts[1].holding, "the retry asked for the failed centre again"
 
 
 def test_the_basket_is_voted_over_the_garment_under_the_point_not_the_largest_class():
