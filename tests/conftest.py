@@ -1,11 +1,15 @@
 """Shared fixtures: small, fast sim configs for tests (the defaults are for real datasets)."""
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Callable
 
 import pytest
+from filelock import FileLock
 
 from graspall.model.config import ExperimentConfig, ModelConfig, TrainConfig
 from sim.config import SimConfig, load_sim_config, validate
@@ -41,16 +45,43 @@ def tiny_config(**scene) -> SimConfig:
     return validate(cfg)
 
 
+def made_once(tmp_path_factory, name: str, make: Callable[[Path], None]) -> Path:
+    """A folder ``make`` fills once per test session, also when pytest-xdist runs the tests in several processes
+    (pyproject's addopts): the first worker to ask makes it under a lock, the others wait for it and read it."""
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        folder = tmp_path_factory.mktemp(name)
+        make(folder)
+        return folder
+    shared = tmp_path_factory.getbasetemp().parent  # this session's, above every worker's own
+    folder, done = shared / name, shared / f"{name}.done"
+    with FileLock(str(shared / f"{name}.lock")):
+        if not done.exists():  # a worker that failed to make it left no marker: the next one tries again
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir()
+            make(folder)
+            done.touch()
+    return folder
+
+
 @pytest.fixture(scope="session")
 def reference_trials(tmp_path_factory) -> Path:
     """The main job at its smallest (its default config and shipped checkpoint, 1 trial x 1 round: one attempt per
     luminance bin) on one worker, in a process of its own: the run that the parallel, ONNX and bridge runs must
-    reproduce attempt for attempt. Made once per session, since every such run costs about 40 s of cloth physics."""
-    out = tmp_path_factory.mktemp("reference_trials")
-    done = subprocess.run([sys.executable, "run_sim.py", "--trials", "1", "--rounds", "1", "--workers", "1",
-                           "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=900)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return out
+    reproduce attempt for attempt. Made once per session, since every such run costs about 40 s of cloth physics.
+
+    It is run as a newcomer runs it, ``python /path/to/run_sim.py --out out`` from a folder of their own (the default
+    config and checkpoint must come from the project, the output land in that folder), and with ``--rerun`` into
+    ``out/trials.rrd``, over a record folder holding an earlier run's record: the recording tests read that file,
+    and the runs that must reproduce this one are made without a recording."""
+    def run(home: Path) -> None:
+        (home / "out" / "record").mkdir(parents=True)
+        (home / "out" / "record" / "r9_a0000.json").write_text("{}")  # an earlier run's record: not part of this run
+        done = subprocess.run([sys.executable, str(ROOT / "run_sim.py"), "--trials", "1", "--rounds", "1", "--workers",
+                               "1", "--out", "out", "--rerun", "out/trials.rrd"], cwd=home, capture_output=True,
+                              text=True, timeout=900)
+        assert done.returncode == 0, done.stderr[-2000:]
+
+    return made_once(tmp_path_factory, "newcomer", run) / "out"
 
 
 @pytest.fixture

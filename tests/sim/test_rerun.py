@@ -17,13 +17,9 @@ def _vulkan_available() -> bool:
     return bool(glob.glob("/usr/share/vulkan/icd.d/*.json") + glob.glob("/etc/vulkan/icd.d/*.json"))
 
 
-def test_a_trial_run_is_written_as_a_rerun_recording_and_reads_back(tmp_path):
-    import run_sim
-    out, rrd = tmp_path / "out", tmp_path / "trials.rrd"
-    (out / "record").mkdir(parents=True)
-    (out / "record" / "r9_a0000.json").write_text("{}")  # an earlier run's record: not part of this recording
-    assert run_sim.main(["--perception", "oracle", "--trials", "1", "--rounds", "1", "--seed", "4242", "--workers", "1",
-                         "--out", str(out), "--rerun", str(rrd)]) == 0
+def test_a_trial_run_is_written_as_a_rerun_recording_and_reads_back(reference_trials, tmp_path):
+    """The reference run of tests/conftest.py is made with --rerun, over a record folder holding an earlier record."""
+    out, rrd = reference_trials, reference_trials / "trials.rrd"
     chunks = list(RrdReader(rrd).stream())
     entities = {c.entity_path.lstrip("/") for c in chunks}
     assert set(ENTITIES) | {"camera/truth", "world/tcp"} | {f"arm/joints/j{j}" for j in range(1, 7)} <= entities

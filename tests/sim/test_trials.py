@@ -189,16 +189,14 @@ def test_gui_without_a_display_is_a_clear_error(tmp_path, capsys, monkeypatch):
     assert "needs a display" in capsys.readouterr().err
 
 
-def test_run_sim_defaults_to_the_shipped_checkpoint_and_runs_trials_with_it_from_any_folder(tmp_path, monkeypatch):
+def test_run_sim_defaults_to_the_shipped_checkpoint_and_runs_trials_with_it_from_any_folder(reference_trials):
+    """The reference run is ``python /path/to/run_sim.py --out out`` from a newcomer's folder (tests/conftest.py)."""
     import json
     from pathlib import Path
 
     import run_sim
     assert run_sim.DEFAULT_CHECKPOINT == "checkpoints/graspall.pt"
-    monkeypatch.chdir(tmp_path)  # a newcomer's folder: the default config and checkpoint come from the project
-    out = tmp_path / "out"
-    assert run_sim.main(["--trials", "1", "--rounds", "1", "--out", str(out)]) == 0
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((reference_trials / "summary.json").read_text())  # written into that folder's out/
     assert Path(summary["perception"]).resolve() == (Path(run_sim.__file__).parent / "checkpoints/graspall.pt").resolve()
     assert sum(b["attempts"] for b in summary["per_bin"].values()) == 3
 
