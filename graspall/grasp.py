@@ -51,6 +51,11 @@ def _rect_centre(region: np.ndarray) -> tuple[float, float]:
     return float(cu), float(cv)
 
 
+def _nearest_to(u: np.ndarray, v: np.ndarray, centre: tuple[float, float]) -> int:
+    """Index of the pixel (``u[i]``, ``v[i]``) nearest ``centre`` (the first of equals)."""
+    return int(np.argmin(np.hypot(u - centre[0], v - centre[1])))
+
+
 def clear_of_other_garments(mask: np.ndarray, region: np.ndarray, class_id: int, clearance_px: float) -> np.ndarray:
     """The pixels of ``region`` at least ``clearance_px`` from any pixel of another garment class, or the whole
     region when none is (a jaw closing there would sweep in only the chosen garment)."""
@@ -81,8 +86,7 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
     v, u = np.nonzero(clear_of_other_garments(mask, region, c, clearance_px))
     d = depth[v, u]
     top = np.argsort(d, kind="stable")[:k]  # p_1..p_k: smallest depth
-    dist = np.hypot(u[top] - centre[0], v[top] - centre[1])
-    best = top[int(np.argmin(dist))]
+    best = top[_nearest_to(u[top], v[top], centre)]
     return GraspPixel(int(u[best]), int(v[best]), c, int(region.sum()), centre)
 
 
@@ -103,7 +107,7 @@ def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray |
         rows, cols = np.nonzero(region & ~excluded)
         if not len(rows):
             raise NoGraspError("every pixel of the largest class lies where an earlier pick failed")
-        i = int(np.argmin(np.hypot(cols - centre[0], rows - centre[1])))
+        i = _nearest_to(cols, rows, centre)
         u, v = int(cols[i]), int(rows[i])
     return GraspPixel(u, v, c, int(region.sum()), centre)
 

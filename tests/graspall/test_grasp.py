@@ -63,7 +63,8 @@ def test_an_excluded_centre_gives_way_to_the_nearest_garment_pixel():
     assert (geometric_centre(mask, depth, np.zeros_like(excluded)).u, g.centre) == (15, (15.0, 15.0))
     far = np.zeros_like(excluded)
     far[0, 0] = True
-    assert (geometric_centre(mask, depth, far).u, geometric_centre(mask, depth, far).v) == (15, 15)
+    untouched = geometric_centre(mask, depth, far)
+    assert (untouched.u, untouched.v) == (15, 15)
     with pytest.raises(NoGraspError, match="earlier pick failed"):
         geometric_centre(mask, depth, excluded | (mask == 1))
 
