@@ -180,6 +180,7 @@ class SimRobot(Robot):
     def _step(self) -> None:
         self._check_running()  # a stop takes effect at the next control step, mid-motion
         t0 = time.perf_counter()
+        self.tw.arm.hold()
         self.tw.step(self.tw.arm.pinch.main_body())  # the held cloth is the one moving
         self.timing["physics_s"] += time.perf_counter() - t0
 

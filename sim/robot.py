@@ -49,6 +49,9 @@ class Pinch:
         return max(self.vertices, key=lambda b: len(self.vertices[b])) if self.vertices else None
 
 
+HOLD_FORCE = 1e4  # N m / N: joint motors far stronger than any garment's pull
+
+
 class SimArm:
     """The arm on its rail carriage in a world client.
 
@@ -84,6 +87,8 @@ class SimArm:
         self.finger_links = {1: links["finger_left"], -1: links["finger_right"]}
         self.tcp_link = links["tcp"]
         self.links = [-1] + list(range(client.getNumJoints(self.body)))
+        for link in self.links:  # a stiff, position-controlled arm: nothing rigid pushes it off its path
+            client.setCollisionFilterGroupMask(self.body, link, 0, 0)
         self._quat = quat
         self.q = HOME_Q.copy()
         self.opening = FINGER_STROKE_M
@@ -133,6 +138,15 @@ class SimArm:
             self.rail_s = start + (0.5 - 0.5 * np.cos(np.pi * i / n)) * delta
             self._place_carriage()
             step()
+
+    def hold(self) -> None:
+        """Set every joint back to its commanded position, at rest, and hold it there through the next physics
+        step: the real arm is stiff, while PyBullet's default joint motors give way to a hanging garment."""
+        self._apply(self.q, self.opening)
+        joints = self.arm_joints + self.finger_joints
+        self.client.setJointMotorControlArray(self.body, joints, self.client.POSITION_CONTROL,
+                                              targetPositions=[*self.q, self.opening, self.opening],
+                                              forces=[HOLD_FORCE] * len(joints))
 
     def _apply(self, q: np.ndarray, opening: float) -> None:
         for j, v in zip(self.arm_joints, q):

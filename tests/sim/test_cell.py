@@ -1,6 +1,6 @@
 """The sorting cell physically: a top lowered into its tub lands there, a pinch lifts only the garment it
-meets (a coarse one too, where no vertex lies between the pads), the loop never chooses a point the arm
-does not serve, and a cell the arm cannot serve is refused."""
+meets (a coarse one too, where no vertex lies between the pads), the arm keeps to its commanded joints,
+the loop never chooses a point the arm does not serve, and a cell the arm cannot serve is refused."""
 from __future__ import annotations
 
 import numpy as np
@@ -67,6 +67,29 @@ def test_a_pinch_on_a_garment_lying_on_another_lifts_only_the_upper_one():
         assert np.median(rose) < 0.02, "the garment underneath stayed where it lay"
     finally:
         t.close()
+
+
+@pytest.mark.parametrize("category,seed", [("sock", 1), ("trousers", 3)])
+def test_the_arm_keeps_to_its_commanded_joints_while_its_pads_press_the_seat_and_it_carries_cloth(tw, category, seed):
+    # A real arm is stiff: neither the seat under its pads nor a hanging garment moves its joints. Simulated,
+    # the seat used to push the wrist 0.02-0.12 rad off its command as the jaw closed, and the anchored
+    # cloth was yanked back with it at the next command.
+    robot = _robot(tw, seed, [category])
+    arm, strayed, step = tw.arm, [], tw.step
+
+    def step_and_look(moving=None) -> None:
+        step(moving)
+        q = np.array([tw.client.getJointState(arm.body, j)[0] for j in arm.arm_joints])
+        strayed.append(float(np.abs(q - arm.q).max()))
+
+    tw.step = step_and_look
+    try:
+        _, point = _oracle_point(robot)
+        assert robot.pick(point, APPROACH).holding
+        robot.place(category)
+    finally:
+        del tw.step
+    assert len(strayed) > 1000 and max(strayed) < 0.01, f"a joint strayed {max(strayed):.3f} rad from its command"
 
 
 def test_no_chosen_grasp_point_falls_outside_the_served_region(tw):
@@ -170,6 +193,14 @@ def test_resting_cloth_leaves_the_simulation_while_another_moves_clear_and_wakes
 
 def test_a_garment_carried_to_its_tub_leaves_the_others_as_they_lay_and_in_view(tw):
     robot = _robot(tw, 22, ["sock", "top"], "sofa")
+    sock, top = tw.state.garments
+    # The sock laid 0.25 m along the edge from the top, so that nothing of the top's can drag it along.
+    edge = tw.arm.T_world_cell[:3, 1]
+    s_v, t_v = sock.vertices(tw.client) @ edge, top.vertices(tw.client) @ edge
+    side = 1.0 if s_v.mean() > t_v.mean() else -1.0
+    gap = s_v.min() - t_v.max() if side > 0 else t_v.min() - s_v.max()
+    _move_cloth(tw, sock, side * max(0.0, 0.25 - gap) * edge)
+    tw.settle(1.5)
     lay = {g.body: g.vertices(tw.client) for g in tw.state.garments}
     g, point = _oracle_point(robot)
     seen_before = np.bincount(robot.oracle_mask().ravel(), minlength=10)
