@@ -140,8 +140,9 @@ class SimArm:
             step()
 
     def hold(self) -> None:
-        """Set every joint back to its commanded position, at rest, and hold it there through the next physics
-        step: the real arm is stiff, while PyBullet's default joint motors give way to a hanging garment."""
+        """Set every joint back to its commanded position, at rest, and have strong position motors hold it there
+        (they persist through later steps, the still holds included): the real arm is stiff, while PyBullet's
+        default joint motors give way to a hanging garment."""
         self._apply(self.q, self.opening)
         joints = self.arm_joints + self.finger_joints
         self.client.setJointMotorControlArray(self.body, joints, self.client.POSITION_CONTROL,
