@@ -11,6 +11,7 @@ import numpy as np
 from tqdm import tqdm
 
 from graspall.config import ConfigError, project_path
+from graspall.dataset import check_writable
 from graspall.loop import Attempt, GraspLoop
 from graspall.namer import namer_from_spec
 from graspall.trials import attempt_row, record_attempt
@@ -43,6 +44,8 @@ def run_trials(cfg: TrialConfig, record: Path | None = None, gui: bool = False, 
     from sim.backend import OracleSegmenter, SimRobot
     from sim.trials import TrialSchedule, TrialWorld
     perception = perception or OracleSegmenter
+    if record is not None:  # before any attempt: a missing or unwritable folder would fail after the first
+        check_writable(record, "record")
     tw = TrialWorld(cfg, gui=gui)
     schedule = TrialSchedule(tw, SimRobot, parts)
     categories = list(cfg.world.scene.categories)

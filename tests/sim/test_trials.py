@@ -210,6 +210,23 @@ def test_an_unwritable_out_is_refused_before_any_trial(tmp_path, capsys):
     assert "--out" in err and str(blocker / "out") in err
 
 
+def test_run_trials_refuses_an_unwritable_record_folder_before_any_scene(tmp_path, monkeypatch):
+    """The library call (each worker's part) checks its record folder first, as run_sim.py does: a folder
+    that cannot be made fails before a scene is built, not after the first attempt's simulation."""
+    import sim.trials
+    from graspall.config import load_config
+    from sim.run import run_trials
+
+    def no_world(*_a, **_k):
+        raise AssertionError("a world was built before the record folder was checked")
+    monkeypatch.setattr(sim.trials, "TrialWorld", no_world)
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    cfg = load_config(TrialConfig, "configs/sim_trials.yaml")
+    with pytest.raises(OSError, match="record"):
+        run_trials(cfg, blocker / "record", quiet=True)
+
+
 def test_any_number_of_workers_gives_the_same_attempts(tmp_path, reference_trials):
     import run_sim
     args = ["--trials", "1", "--rounds", "1", "--workers", "2", "--out", str(tmp_path / "two")]
