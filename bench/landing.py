@@ -1,14 +1,17 @@
 """Does a garment held by a perfect pick land in its tub? The placement alone, per category, with intervals.
 
 ``python -m bench.landing [--config configs/sim_trials.yaml] [--categories trousers,tie,scarf]
-[--per-category 16] [--seed 70707] [--set SECTION.KEY=VALUE ...] [--workers N] [--out FILE]`` makes one-garment
+[--per-category 16] [--seed 70707] [--set SECTION.KEY=VALUE ...] [--pick-along SHARE] [--workers N] [--out FILE]``
+makes one-garment
 trial scenes (the categories in turn, laid and lit as in ``bench.held_view``), picks each garment
 where the oracle's plan says and places it in its own tub, then judges it as the trials do (more
 than ``baskets.inside_fraction`` of its cloth inside). The trials' own oracle runs see a long
 garment fail to land a few times in 135 attempts; this measures the placement with one garment
 at a time, so a change of the cell (``--set``, e.g. ``baskets.lower_end_far_m=-0.1``: where over the tub
 the gripper opens) can be compared on the same scenes; a change that leaves the pick alone leaves
-everything up to the carry the same.
+everything up to the carry the same. ``--pick-along`` picks each garment at a set share of its length
+instead (e.g. 0.05, near an end, against 0.5, its middle): where a long garment is held decides how
+far it hangs.
 
 Over the tub, before the lowering, it also records where the held cloth is: the share of its
 vertices already inside the tub, and the share hanging outside the tub's walls below its rim
@@ -24,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.one_garment import one_garment_scene, oracle_pick
+from bench.one_garment import one_garment_scene, oracle_pick, pick_along
 from bench.report import report
 from graspall.config import ConfigError, load_config
 from graspall.dataset import check_writable
@@ -49,7 +52,8 @@ def _scene(job: dict) -> dict:
     cfg, category = job["cfg"], job["category"]
     row = {"index": job["index"], "category": category}
     with one_garment_scene(cfg, job["seed"], job["index"], category) as (tw, robot, obs):
-        why = oracle_pick(cfg, robot, obs)
+        share = job.get("pick_along")
+        why = oracle_pick(cfg, robot, obs) if share is None else pick_along(cfg, tw, robot, share)
         if why:
             return {**row, "picked": False, "reason": why}
         over = {}
@@ -89,6 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=70_707, help="the scenes' seed (no other run uses it)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="change one key of the config for this run (repeatable), e.g. baskets.lower_end_far_m=-0.1")
+    ap.add_argument("--pick-along", type=float, default=None, metavar="SHARE",
+                    help="pick each garment at its top-layer vertex this share of the way along its long axis "
+                         "(0 and 1: its ends) instead of where the oracle's plan says")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", default=DEFAULT_OUT)
     args = ap.parse_args(argv)
@@ -99,16 +106,19 @@ def main(argv: list[str] | None = None) -> int:
         if unknown or not categories:
             raise ConfigError(f"--categories: {unknown or 'none given'}; the cell's categories are "
                               f"{list(cfg.world.scene.categories)}")
+        if args.pick_along is not None and not 0.0 <= args.pick_along <= 1.0:
+            raise ConfigError(f"--pick-along: a share of the garment's length in [0, 1], got {args.pick_along}")
         if args.per_category < 1 or args.workers < 1:
             raise ConfigError(f"--per-category and --workers must be positive, got {args.per_category}, {args.workers}")
         check_writable(Path(args.out).parent, "--out")  # before any scene: the results must have somewhere to go
     except (ConfigError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    jobs = [{"cfg": cfg, "seed": args.seed, "index": i, "category": categories[i % len(categories)]}
-            for i in range(args.per_category * len(categories))]
+    jobs = [{"cfg": cfg, "seed": args.seed, "index": i, "category": categories[i % len(categories)],
+             "pick_along": args.pick_along} for i in range(args.per_category * len(categories))]
     rows = sorted(run_jobs(_scene, jobs, args.workers, fresh=True), key=lambda r: r["index"])
     result = {"benchmark": "landing", "config": args.config, "set": args.set, "seed": args.seed,
+              "pick_along": args.pick_along,
               "strategy": cfg.protocol.strategy, "scenes": len(jobs), **summarise(rows, categories), "rows": rows}
     report(result, args.out)
     return 0

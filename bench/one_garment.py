@@ -45,3 +45,17 @@ def oracle_pick(cfg: TrialConfig, robot, observation) -> str:
     point = deproject(g.u, g.v, observation.depth[g.v, g.u], observation.intrinsics, observation.T_base_cam)
     pick = robot.pick(point, cfg.protocol.approach_height_m)
     return "" if pick.holding else (pick.reason or "nothing held")
+
+
+def pick_along(cfg: TrialConfig, tw, robot, share: float) -> str:
+    """Pick the garment at its top-layer vertex ``share`` of the way along its long axis (the principal axis of
+    its vertices seen from above; 0 and 1 are its ends), in place of the oracle's plan; '' when the gripper
+    holds it, else why not."""
+    v = tw.state.garments[0].vertices(tw.client)
+    centred = v[:, :2] - v[:, :2].mean(axis=0)
+    along = centred @ np.linalg.eigh(np.cov(centred.T))[1][:, -1]
+    target = along.min() + share * np.ptp(along)
+    near = np.argsort(np.abs(along - target))[:8]
+    top = near[np.argmax(v[near, 2])]  # the upper layer where the garment is folded
+    pick = robot.pick(tw.arm.to_cell(v[top]), cfg.protocol.approach_height_m)
+    return "" if pick.holding else (pick.reason or "nothing held")

@@ -46,6 +46,7 @@ def test_the_summary_scores_placed_garments_per_category_and_keeps_failed_picks_
     (["--set", "baskets.lower_end_far_m=0.5"], "baskets.lower_end_far_m"),
     (["--set", "baskets.lay=0.1"], "lay"),
     (["--set", "lay_m"], "SECTION.KEY=VALUE"),
+    (["--pick-along", "1.5"], "--pick-along"),
 ])
 def test_bad_options_are_refused_before_any_scene(tmp_path, capsys, argv, message):
     out = tmp_path / "landing.json"
