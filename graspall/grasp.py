@@ -69,21 +69,44 @@ def clear_of_other_garments(mask: np.ndarray, region: np.ndarray, class_id: int,
     return cleared if cleared.any() else region
 
 
-def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0) -> GraspPixel:
+def clear_of_ends(region: np.ndarray, end_share: float) -> np.ndarray:
+    """The pixels of ``region`` outside the ``end_share`` at each end of its minimum-area rectangle's long
+    axis, or the whole region when none is (or ``end_share`` is 0). Held near an end, a long garment hangs at
+    nearly its full length and drapes over the tub's wall; held in its middle, it hangs folded in two."""
+    if end_share <= 0:
+        return region
+    v, u = np.nonzero(region)
+    (cu, cv), (w, h), angle = cv2.minAreaRect(np.column_stack([u, v]).astype(np.float32))
+    theta = np.deg2rad(angle if w >= h else angle + 90.0)
+    along = (u - cu) * np.cos(theta) + (v - cv) * np.sin(theta)
+    keep = np.abs(along) <= max(w, h) * (0.5 - end_share)
+    if not keep.any():
+        return region
+    central = np.zeros_like(region)
+    central[v[keep], u[keep]] = True
+    return central
+
+
+def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0,
+                  end_share: float = 0.0) -> GraspPixel:
     """The paper's depth-optimal grasp pixel; ``k`` is the number of nearest-to-camera candidates.
 
     ``clearance_px`` (ours; 0 = the paper's search) keeps the candidates that far from other
     garments, where there are such pixels: the jaw's footprint around the point then holds
     only the chosen garment, so the pinch cannot take a neighbour lying higher beside it.
+    ``end_share`` (ours; 0 = the paper's search) keeps them off that share of the class region's
+    length at each end (``clear_of_ends``).
     """
     if k < 1:
         raise ValueError(f"k must be a positive count of candidate pixels, got {k}")
+    if not 0 <= end_share < 0.5:
+        raise ValueError(f"end_share must be in [0, 0.5) of the region's length, got {end_share}")
     if mask.shape != depth.shape:
         raise ValueError(f"mask {mask.shape} and depth {depth.shape} differ in shape")
     valid = depth > 0
     c, region = _largest_class(mask, valid)
     centre = _rect_centre(region)
-    v, u = np.nonzero(clear_of_other_garments(mask, region, c, clearance_px))
+    v, u = np.nonzero(clear_of_other_garments(mask, clear_of_ends(region, end_share), c, clearance_px))
     d = depth[v, u]
     top = np.argsort(d, kind="stable")[:k]  # p_1..p_k: smallest depth
     best = top[_nearest_to(u[top], v[top], centre)]
@@ -113,11 +136,11 @@ def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray |
 
 
 def choose(strategy: str, mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0,
-           excluded: np.ndarray | None = None) -> GraspPixel:
+           excluded: np.ndarray | None = None, end_share: float = 0.0) -> GraspPixel:
     """The strategy's grasp pixel in ``mask``; ``excluded`` pixels (failed picks' surroundings) are never
     chosen (depth-optimal searches only garment pixels, and the caller has cleared those from ``mask``)."""
     if strategy == "depth-optimal":
-        return depth_optimal(mask, depth, k, clearance_px)
+        return depth_optimal(mask, depth, k, clearance_px, end_share)
     if strategy == "centre":
         return geometric_centre(mask, depth, excluded)
     raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")
@@ -173,7 +196,7 @@ def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: fl
                clearance_m: float, decision_radius_m: float, closer_look_m: float = 0.0,
                look: Callable[[Window], np.ndarray] | None = None,
                name: Callable[[np.ndarray, int, int], int | None] | None = None,
-               excluded: np.ndarray | None = None) -> GraspPixel | None:
+               excluded: np.ndarray | None = None, end_share: float = 0.0) -> GraspPixel | None:
     """The grasp pixel searched in ``searched`` and the basket class of the garment under it; None if none.
 
     ``seen`` is the whole frame's segmentation (the grasped garment may run past the searched
@@ -184,12 +207,13 @@ def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: fl
     the pixel (the network sees the grasped garment at up to twice the size); else the vote of
     ``seen`` (``instance_class``). Off every garment (the centre strategy's pixel can be), the
     class stays the searched region's. ``excluded`` (H, W bool) are pixels no grasp may go to (where a
-    pick of this scene failed), cleared from ``searched`` by the caller.
+    pick of this scene failed), cleared from ``searched`` by the caller; ``end_share`` keeps depth-optimal
+    candidates off the ends of the region's length (``clear_of_ends``).
     """
     garment = (searched > 0) & (searched != 255) & (depth > 0)
     clearance_px = clearance_m * fx / float(np.median(depth[garment])) if garment.any() and clearance_m > 0 else 0.0
     try:
-        g = choose(strategy, searched, depth, k, clearance_px, excluded)
+        g = choose(strategy, searched, depth, k, clearance_px, excluded, end_share)
     except NoGraspError:
         return None
     if name is not None:

@@ -4,7 +4,7 @@ The paper's protocol (Experimental Setup, "Metrics"): every garment category has
 basket; an attempt succeeds when the garment of the target category is placed in its
 category's basket; 15 attempts per luminance bin (0-40, 40-80, 80-120), 3 rounds. The
 loop's own settings (grasp strategy, candidate count, approach height, the exclusion
-around a failed point, the clearance from other garments, the radius the basket is
+around a failed point, the clearance from other garments and from a garment's ends, the radius the basket is
 voted over, the closer look, the segmenter's test-time turns, the look after the lift) are part of it, so a trial
 run over the bridge is the same trial as one in the simulator: the sim twin sends this
 object whole and the client rebuilds it with ``protocol_from_dict``.
@@ -29,6 +29,9 @@ class TrialProtocol:
     approach_height_m: float = 0.12  # pre-grasp hover above the grasp point
     retry_exclusion_m: float = 0.05  # a failed pick's surroundings are not chosen again in that scene
     clearance_m: float = 0.04  # depth-optimal candidates this far from other garments (ours; 0 = the paper's)
+    # Depth-optimal candidates keep off this share of the class region's length at each end (ours; 0 = the
+    # paper's search): a long garment held near an end hangs at nearly full length over its tub's wall.
+    end_share: float = 0.0
     # The basket: the majority class of the garment under the grasp pixel, over its pixels within this
     # radius of it (ours; the paper takes the largest class in the frame). 0 = the whole connected region.
     decision_radius_m: float = 0.06
@@ -63,6 +66,8 @@ def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtoco
             f"must be in [0.02, 0.3] m, got {p.approach_height_m}")
     require(0 <= p.retry_exclusion_m <= 0.3, f"{where}.retry_exclusion_m", f"must be in [0, 0.3] m, got {p.retry_exclusion_m}")
     require(0 <= p.clearance_m <= 0.15, f"{where}.clearance_m", f"must be in [0, 0.15] m, got {p.clearance_m}")
+    require(0 <= p.end_share <= 0.4, f"{where}.end_share",
+            f"must be in [0, 0.4] of the region's length at each end (0 = the paper's search), got {p.end_share}")
     require(0 <= p.decision_radius_m <= 1.0, f"{where}.decision_radius_m",
             f"must be in [0, 1] m (0 = the whole garment region), got {p.decision_radius_m}")
     require(p.closer_look_m == 0 or 0.1 <= p.closer_look_m <= 3.0, f"{where}.closer_look_m",

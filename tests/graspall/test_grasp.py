@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from graspall.config import ConfigError
-from graspall.grasp import (NoGraspError, choose, deproject, depth_optimal, geometric_centre, instance_class,
+from graspall.grasp import (NoGraspError, choose, clear_of_ends, deproject, depth_optimal, geometric_centre, instance_class,
                             look_window, plan_grasp)
 from graspall.protocol import TrialProtocol, validate_protocol
 
@@ -37,6 +37,27 @@ def test_small_k_keeps_only_the_highest_point():
     mask, depth = _scene()
     g = depth_optimal(mask, depth, k=4)
     assert 6 <= g.u <= 7 and 25 <= g.v <= 26
+
+
+def test_end_share_keeps_the_pick_off_a_long_garments_ends_at_any_angle():
+    mask = np.zeros((120, 120), np.uint8)
+    rows, cols = np.mgrid[:120, :120]
+    along, across = (cols - 60) * 0.8 + (rows - 60) * 0.6, -(cols - 60) * 0.6 + (rows - 60) * 0.8
+    mask[(np.abs(along) <= 50) & (np.abs(across) <= 6)] = 4  # a tie 100 px long, lying at 37 degrees
+    depth = np.where(mask > 0, 1.0, 1.5).astype(np.float32)
+    depth[(along < -40) & (mask > 0)] = 0.9  # a heap at one end: the highest cloth
+    paper = depth_optimal(mask, depth, k=20)
+    assert along[paper.v, paper.u] < -40, "the paper's search goes for the heap at the end"
+    ours = depth_optimal(mask, depth, k=20, end_share=0.25)
+    assert abs(along[ours.v, ours.u]) <= 25 + 1 and mask[ours.v, ours.u] == 4
+    assert (clear_of_ends(mask == 4, 0.0) == (mask == 4)).all()
+    dot = np.zeros((9, 9), bool)
+    dot[4, 4] = True
+    assert (clear_of_ends(dot, 0.4) == dot).all(), "a region with no middle left is kept whole"
+    with pytest.raises(ValueError, match="end_share"):
+        depth_optimal(mask, depth, end_share=0.5)
+    with pytest.raises(ConfigError, match="protocol.end_share"):
+        validate_protocol(TrialProtocol(end_share=0.45))
 
 
 def test_centre_strategy_takes_the_rectangle_centre_even_off_the_garment():
