@@ -4,7 +4,8 @@
 it nearest the camera; of those, the one nearest the centre of the class region's
 minimum-area rectangle. ``geometric_centre`` is the baseline it improves on: the centre
 of that rectangle itself, wherever it falls (except where a pick of the scene has already
-failed). ``instance_class`` decides the basket from
+failed). ``clear_of_other_garments`` and ``clear_of_ends`` are ours, options of the depth-optimal
+search: candidates kept off neighbours, and off a long garment's ends. ``instance_class`` decides the basket from
 the garment under the chosen pixel (ours; the paper uses the largest class), ``plan_grasp``
 puts the two together the way the grasp loop does, with an optional closer look (the
 segmenter run again on a window around the chosen pixel). ``lifted_votes`` and

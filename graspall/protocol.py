@@ -4,8 +4,8 @@ The paper's protocol (Experimental Setup, "Metrics"): every garment category has
 basket; an attempt succeeds when the garment of the target category is placed in its
 category's basket; 15 attempts per luminance bin (0-40, 40-80, 80-120), 3 rounds. The
 loop's own settings (grasp strategy, candidate count, approach height, the exclusion
-around a failed point, the clearance from other garments and from a garment's ends, the radius the basket is
-voted over, the closer look, the segmenter's test-time turns, the look after the lift) are part of it, so a trial
+around a failed point, the clearance from other garments and from a garment's ends, the radius
+the basket is voted over, the closer look, the segmenter's test-time turns, the look after the lift) are part of it, so a trial
 run over the bridge is the same trial as one in the simulator: the sim twin sends this
 object whole and the client rebuilds it with ``protocol_from_dict``.
 """

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from graspall.config import ConfigError
-from graspall.grasp import (NoGraspError, choose, clear_of_ends, deproject, depth_optimal, geometric_centre, instance_class,
-                            look_window, plan_grasp)
+from graspall.grasp import (NoGraspError, choose, clear_of_ends, deproject, depth_optimal, geometric_centre,
+                            instance_class, look_window, plan_grasp)
 from graspall.protocol import TrialProtocol, validate_protocol
 
 
