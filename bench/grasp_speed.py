@@ -8,14 +8,16 @@ reported separately: it is per scene, not per attempt.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
 
-from graspall.config import load_config
+from graspall.config import ConfigError, load_config
 from bench.report import report
 from sim.run import run_trials
 from sim.config import TrialConfig, validate_trials
+from sim.trials import preflight
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -25,9 +27,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=20_000)
     ap.add_argument("--out", default="bench/results/grasp_speed.json")
     args = ap.parse_args(argv)
-    cfg = load_config(TrialConfig, args.config)
-    cfg.protocol.trials, cfg.protocol.rounds, cfg.seed = args.trials, 1, args.seed
-    validate_trials(cfg)
+    try:
+        cfg = load_config(TrialConfig, args.config)
+        cfg.protocol.trials, cfg.protocol.rounds, cfg.seed = args.trials, 1, args.seed
+        preflight(validate_trials(cfg))
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     rows = run_trials(cfg)
     wall = time.perf_counter() - t0

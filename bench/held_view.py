@@ -37,6 +37,7 @@ from graspall.parallel import run_jobs
 from graspall.trials import wilson_interval
 from sim.cell_views import free_camera_image
 from sim.config import TrialConfig, validate_trials
+from sim.trials import preflight
 
 DEFAULT_OUT = "bench/results/held_view.json"
 DEFAULT_PICTURE = "docs/img/held_view.png"
@@ -141,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         cfg = validate_trials(load_config(TrialConfig, args.config))
+        preflight(cfg)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -35,6 +35,7 @@ from graspall.parallel import run_jobs
 from graspall.trials import wilson_interval
 from sim.config import TrialConfig, validate_trials
 from sim.scenes import to_local_xy
+from sim.trials import preflight
 
 DEFAULT_OUT = "bench/results/landing.json"
 LONG_GARMENTS = ("trousers", "tie", "scarf", "skirt", "top")  # the ones that hang longer than a tub is high
@@ -63,10 +64,11 @@ def _scene(job: dict) -> dict:
             over.update(inside=float(basket.inside(v).mean()), draped=draped_share(v, basket))
 
         robot.before_lowering = look
-        robot.place(category)
+        placed = robot.place(category)
         o = tw.judge(robot.last_lifted, category)
         seen = {f"{k}_before_lowering": round(v, 4) for k, v in over.items()}  # none if it never got over the tub
-        return {**row, "picked": True, "landed": o.success, "reason": o.reason, "inside": round(o.inside_fraction, 4),
+        return {**row, "picked": True, "landed": placed.released and o.success,
+                "reason": o.reason if placed.released else placed.reason, "inside": round(o.inside_fraction, 4),
                 "inside_before_lowering": None, "draped_before_lowering": None, **seen}
 
 
@@ -101,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         cfg = validate_trials(load_config(TrialConfig, args.config, args.set))
+        preflight(cfg)  # a cell the arm cannot serve is refused here, not reported as 0 landed
         categories = [c.strip() for c in args.categories.split(",") if c.strip()]
         unknown = [c for c in categories if c not in cfg.world.scene.categories]
         if unknown or not categories:

@@ -19,6 +19,7 @@ from graspall.config import ConfigError, load_config
 from graspall.grasp import deproject
 from graspall.loop import GraspLoop
 from sim.config import TrialConfig, validate_trials
+from sim.trials import preflight
 
 
 def free_camera_image(client, eye: np.ndarray, target: np.ndarray, up: np.ndarray, size: int = 480,
@@ -129,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         return tile_attempts(Path(args.attempts), Path(args.out), args.max)
     try:
         cfg = validate_trials(load_config(TrialConfig, args.config))
+        preflight(cfg)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -47,6 +47,8 @@ def test_the_summary_scores_placed_garments_per_category_and_keeps_failed_picks_
     (["--set", "baskets.lay=0.1"], "lay"),
     (["--set", "lay_m"], "SECTION.KEY=VALUE"),
     (["--pick-along", "1.5"], "--pick-along"),
+    # valid on its own, but the arm cannot lower a garment into tubs this far behind the rail
+    (["--set", "baskets.row_offset_m=0.401", "--set", "baskets.depth_m=0.6"], "baskets.row_offset_m"),
 ])
 def test_bad_options_are_refused_before_any_scene(tmp_path, capsys, argv, message):
     out = tmp_path / "landing.json"
