@@ -46,7 +46,7 @@ pick_area:                    # cell frame, from the middle of the furniture edg
 baskets:
   width_m: 0.28               # along the row, for a category widths_m does not name
   widths_m: {top: 0.42, trousers: 0.42, skirt: 0.42, scarf: 0.36, tie: 0.28, brief: 0.22, sock: 0.2, glove: 0.2, hat: 0.22}
-  depth_m: 0.4
+  depth_m: 0.5                # away from the rail: the near wall 0.11 m behind it, clear of cloth trailing back (docs/cell.md)
   height_m: 0.32
   gap_m: 0.02
   row_offset_m: 0.36          # tub centres behind the rail

@@ -377,7 +377,9 @@ class BasketConfig:
     widths_m: dict[str, float] = field(default_factory=lambda: {
         "top": 0.42, "trousers": 0.42, "skirt": 0.42, "scarf": 0.36, "tie": 0.28,
         "brief": 0.22, "sock": 0.2, "glove": 0.2, "hat": 0.22})
-    depth_m: float = 0.4  # away from the rail (cell x)
+    # Away from the rail (cell x): the near wall 0.11 m behind the rail line, clear of the cloth that trails
+    # back towards the arm after the swing (docs/cell.md, "Deeper tubs").
+    depth_m: float = 0.5
     height_m: float = 0.32  # wall height: cloth leaning on a wall slides in; the carry pose clears the rims
     gap_m: float = 0.02  # between neighbouring tubs
     row_offset_m: float = 0.36  # tub centres this far behind the rail line (cell -x)

@@ -126,7 +126,7 @@ def test_the_depth_optimal_point_keeps_clear_of_a_neighbouring_garment():
     ("pick_area:\n  reach_m: [0.2, 0.7]\n", "cannot pick"),
     ("baskets:\n  row_offset_m: 0.8\n", "cannot lower"),
     ("baskets:\n  gap_m: -0.05\n", "baskets.gap_m"),
-    ("baskets:\n  lower_end_far_m: 0.2\n", "baskets.lower_end_far_m"),
+    ("baskets:\n  lower_end_far_m: 0.25\n", "baskets.lower_end_far_m"),
     ("baskets:\n  lower_start_far_m: -0.3\n", "baskets.lower_start_far_m"),
     ("rail:\n  travel_m: [-0.4, 0.4]\n", "rail.travel_m"),
     ("pick_area:\n  drop_reach_m: [0.1, 0.3]\n", "pick_area.drop_reach_m"),
@@ -194,10 +194,12 @@ def test_resting_cloth_leaves_the_simulation_while_another_moves_clear_and_wakes
 def test_a_garment_carried_to_its_tub_leaves_the_others_as_they_lay_and_in_view(tw):
     robot = _robot(tw, 22, ["sock", "top"], "sofa")
     sock, top = tw.state.garments
-    # The sock laid 0.25 m along the edge from the top, so that nothing of the top's can drag it along.
+    # The sock laid 0.25 m along the edge from the top, on the side away from the top's tub, so that
+    # nothing of the top's can drag it along: riding the rail towards its tub, the held top hangs to
+    # 0.33 m above the floor, below the seat, and brushes what lies on that side (the sock moved 1.5 cm).
     edge = tw.arm.T_world_cell[:3, 1]
     s_v, t_v = sock.vertices(tw.client) @ edge, top.vertices(tw.client) @ edge
-    side = 1.0 if s_v.mean() > t_v.mean() else -1.0
+    side = 1.0 if tw.basket("top").centre @ edge < t_v.mean() else -1.0
     gap = s_v.min() - t_v.max() if side > 0 else t_v.min() - s_v.max()
     _move_cloth(tw, sock, side * max(0.0, 0.25 - gap) * edge)
     tw.settle(1.5)
