@@ -4,7 +4,8 @@ Units at the SDK boundary follow docs/rm65b.md: joints in degrees, poses as
 ``[x, y, z (m), rx, ry, rz (rad)]`` of the tool frame (set the gripper's tool frame on the
 controller, or name it in ``driver.realman.tool_frame``), speeds in percent, gripper
 values 1-1000. Every joint target is solved offline with the SDK's own inverse
-kinematics and passed through the server's safety check before the arm is asked to move.
+kinematics and passed through the server's safety check before the arm is asked to move;
+each tub's carry and release poses are checked that way when the driver is made.
 A pick closes the gripper under force control; something is held when the fingers stop
 on it (gripper mode 6) rather than closing fully. ``stop`` calls the controller's fastest
 stop; the driver then refuses motion until ``home``.
@@ -112,6 +113,34 @@ class RealmanDriver(Driver):
         if cfg.tool_frame:
             self._ok(self.arm.rm_change_tool_frame(cfg.tool_frame), f"select tool frame '{cfg.tool_frame}'")
             self._use_tool_frame()
+        try:
+            self._check_baskets()
+        except RobotError:
+            self.close()  # the connection and the camera are not left open behind the refusal
+            raise
+
+    def _check_baskets(self) -> None:
+        """Refuse, before the arm is asked to move, a tub it cannot carry a garment over and lower it into.
+
+        A placement goes to ``carry_height_m`` over the tub's floor and down to ``release_above_floor_m``
+        with the carriage level with the tub (``carriage_for``); both poses are solved offline from the
+        home joints and checked against the safety limits, as every motion is, so a basket beyond the
+        arm's reach is named when the cell is set up, not after a garment has been picked for it.
+        """
+        c = self.cfg
+        home = np.deg2rad(c.home_joints_deg)
+        for name, floor_cell in self._baskets.items():
+            _, floor = carriage_for(floor_cell, tuple(c.rail.travel_m))
+            try:
+                self._plan([self._pose(floor + [0, 0, c.carry_height_m]),
+                            self._pose(floor + [0, 0, c.release_above_floor_m])], seed=home)
+            except Refused as exc:
+                raise RobotError(
+                    f"driver.realman.baskets.{name}: the arm cannot carry a garment over the tub floor at "
+                    f"{np.round(floor_cell, 3).tolist()} (cell frame) and lower it in ({exc}); allowed: a floor point "
+                    f"whose poses carry_height_m ({c.carry_height_m} m) and release_above_floor_m "
+                    f"({c.release_above_floor_m} m) above it the arm reaches within the safety limits, "
+                    f"the carriage within rail.travel_m {c.rail.travel_m}") from exc
 
     def _use_tool_frame(self) -> None:
         """Give the offline solver the controller's tool frame, so that every joint target it checks against the
@@ -249,9 +278,10 @@ class RealmanDriver(Driver):
     def _pose(self, p: np.ndarray) -> list[float]:
         return [float(p[0]), float(p[1]), float(p[2]), *map(float, self.cfg.tool_down_rpy)]
 
-    def _plan(self, poses: list[list[float]]) -> list[list[float]]:
-        """Joint solutions (rad) for each pose in turn, each checked against the safety limits."""
-        q = self.state()["joints_rad"]
+    def _plan(self, poses: list[list[float]], seed: np.ndarray | None = None) -> list[list[float]]:
+        """Joint solutions (rad) for each pose in turn from ``seed`` (default: the arm's joints now), each
+        checked against the safety limits."""
+        q = self.state()["joints_rad"] if seed is None else seed
         path = []
         from Robotic_Arm.rm_robot_interface import rm_inverse_kinematics_params_t
         for pose in poses:

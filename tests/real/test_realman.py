@@ -89,6 +89,7 @@ class RecordingArm:
                    "x": 0.0, "y": 0.0, "z": 0.0}
 
     def rm_delete_robot_arm(self):
+        self.deleted = True
         return 0
 
 
@@ -191,10 +192,10 @@ def test_a_stop_during_a_move_is_a_stop_and_no_motion_follows_until_home(extrins
 
 def test_joint_targets_beyond_the_safety_limits_are_refused_before_moving(extrinsics):
     arm = RecordingArm()
-    tight = SafetyConfig(joint_limits_deg=[178, 30, 135, 178, 128, 360])  # shoulder held within 30 degrees
+    tight = SafetyConfig(joint_limits_deg=[178, 130, 75, 178, 128, 360])  # elbow held within 75 degrees (tubs: 73)
     d = make(extrinsics, arm, safety=tight)
     r = d.pick(np.array([0.35, 0.0, 0.05]), APPROACH)
-    assert not r.holding and "joint_2" in r.reason
+    assert not r.holding and "joint_3" in r.reason
     assert arm.calls == []
     assert not d.pick(np.array([0.95, 0.0, 0.1]), APPROACH).holding  # beyond the reach: no IK solution, no motion
     assert arm.calls == []
@@ -220,6 +221,28 @@ def test_configuration_faults_are_named(extrinsics, tmp_path):
     cfg.driver.realman.grasp_depth_m = 0.2  # 20 cm into the sofa under the cloth
     with pytest.raises(ConfigError, match=r"driver.realman.grasp_depth_m: must be in \[0, 0.05\] m"):
         validate(cfg)
+
+
+def test_a_basket_the_arm_cannot_serve_is_refused_when_the_driver_is_made(extrinsics):
+    from real.config import RailDriverConfig
+    arm = RecordingArm()
+    with pytest.raises(RobotError, match=r"driver.realman.baskets.far: .*no inverse-kinematics solution"):
+        RealmanDriver(RealmanConfig(baskets={"top": [-0.3, -0.1, -0.3], "far": [-1.2, 0.0, -0.3]}),
+                      CameraConfig(extrinsics=extrinsics), Safety(SafetyConfig()), arm=arm, camera=StillCamera(),
+                      algo=ALGO)
+    assert arm.calls == []  # refused before the arm was asked to do anything
+    assert arm.deleted  # and the connection closed behind the refusal
+    tight = SafetyConfig(joint_limits_deg=[178, 30, 135, 178, 128, 360])  # the shoulder cannot lean back to a tub
+    with pytest.raises(RobotError, match=r"driver.realman.baskets.top: .*joint_2"):
+        make(extrinsics, safety=tight)
+    # A tub along the rail is served from the carriage level with it; past the rail's end it is not.
+    rail = RailDriverConfig(travel_m=[-1.0, 1.0], units_per_m=1000.0)
+    RealmanDriver(RealmanConfig(baskets={"top": [-0.3, 0.9, -0.3]}, rail=rail), CameraConfig(extrinsics=extrinsics),
+                  Safety(SafetyConfig()), arm=RecordingArm(), camera=StillCamera(), algo=ALGO)
+    with pytest.raises(RobotError, match=r"driver.realman.baskets.top: .*rail.travel_m \[-1.0, 1.0\]"):
+        RealmanDriver(RealmanConfig(baskets={"top": [-0.3, 2.0, -0.3]}, rail=rail),
+                      CameraConfig(extrinsics=extrinsics), Safety(SafetyConfig()), arm=RecordingArm(),
+                      camera=StillCamera(), algo=ALGO)
 
 
 def test_the_tool_frame_is_selected_at_connect_and_the_offline_solver_uses_it(extrinsics):
