@@ -29,7 +29,38 @@ def attempt_row(rnd: int, index: int, scene: int, scene_type: str, bin_name: str
             "reason": a.reason if not a.holding else (outcome["reason"] or a.reason),
             "inside_fraction": round(float(outcome["inside_fraction"]), 3), "pixel": a.pixel,
             "point_base": None if a.point_base is None else [round(x, 4) for x in a.point_base],
-            "seconds": {k: round(v, 3) for k, v in a.seconds.items()}}
+            "seconds": {k: round(v, 3) for k, v in a.seconds.items()},
+            "carried_along": outcome.get("carried_along")}  # None where the world cannot tell (a real cell)
+
+
+def carried_label(c: dict) -> str:
+    """One garment carried along (``Outcome.carried``), in words: 'skirt into the scarf basket', 'tie onto the floor'."""
+    if c["basket"] is None:
+        return f"{c['garment']} onto the floor"
+    return f"{c['garment']} {'into' if c['landed'] else 'partly into'} the {c['basket']} basket"
+
+
+def missorted(c: dict) -> bool:
+    """Is a garment carried along anywhere but in its own basket?"""
+    return not (c["basket"] == c["garment"] and c["landed"])
+
+
+def carried_along(rows: list[dict]) -> dict | None:
+    """The garments attempts moved off the furniture besides the one they pinched (None where no row knows).
+
+    ``sorted_successes``: the attempts that succeed by the paper's protocol and left nothing else
+    anywhere but in its own basket, the stricter figure for a sorting cell.
+    """
+    known = [x for x in rows if x.get("carried_along") is not None]
+    if not known:
+        return None
+    moved = [c for x in known for c in x["carried_along"]]
+    sorted_ok = sum(x["success"] and not any(missorted(c) for c in x["carried_along"]) for x in known)
+    return {"attempts_known": len(known), "attempts_carrying": sum(bool(x["carried_along"]) for x in known),
+            "garments": len(moved), "into_their_own_basket": sum(not missorted(c) for c in moved),
+            "into_another_basket": sum(missorted(c) and c["basket"] is not None for c in moved),
+            "onto_the_floor": sum(c["basket"] is None for c in moved),
+            "sorted_successes": int(sorted_ok), "sorted_success_ci95": wilson_interval(int(sorted_ok), len(known))}
 
 
 def record_name(row: dict) -> str:
@@ -120,6 +151,7 @@ def summarise(rows: list[dict], bins: list[list[float]], rounds: int) -> dict:
             "success_ci95": wilson_interval(wins, len(rows)),
             "per_bin": per_bin, "per_category": per_category, "failure_reasons": reasons,
             "category_decision": category_decision(rows, bins), "lift_look": lift_look,
+            "carried_along": carried_along(rows),
             "seconds_per_attempt_median": round(float(np.median(secs)), 3) if secs else None}
 
 
@@ -129,8 +161,13 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, bins: list[list[fl
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "summary.json", {**meta, **summary})
     fields = ["round", "part", "attempt", "scene", "scene_type", "luminance", "bin", "predicted", "target", "lifted", "success",
-              "inside_fraction", "reason", "renamed_from"]
-    lines = [",".join(fields)] + [",".join(_csv(x.get(f)) for f in fields) for x in rows]
+              "inside_fraction", "reason", "renamed_from", "carried_along"]
+
+    def cell(x: dict, f: str) -> str:
+        if f == "carried_along" and x.get(f) is not None:
+            return _csv("; ".join(carried_label(c) for c in x[f]))
+        return _csv(x.get(f))
+    lines = [",".join(fields)] + [",".join(cell(x, f) for f in fields) for x in rows]
     atomic_write_bytes(out / "attempts.csv", ("\n".join(lines) + "\n").encode())
     import matplotlib
     matplotlib.use("Agg")
@@ -177,5 +214,11 @@ def print_table(summary: dict) -> None:
         print(f"the pinch took another garment than the one under the point: {look['lifts_of_another_garment']} "
               f"({look['of_them_placed_right']} placed right); the look after the lift renamed {look['renamed']} "
               f"({look['renamed_to_the_lifted_garment']} to the garment lifted)")
+    carried = summary.get("carried_along")
+    if carried:
+        print(f"other garments carried off the furniture: {carried['garments']} in {carried['attempts_carrying']} attempts "
+              f"({carried['into_their_own_basket']} into their own basket, {carried['into_another_basket']} into another, "
+              f"{carried['onto_the_floor']} onto the floor); successes that left nothing else astray: "
+              f"{carried['sorted_successes']}/{carried['attempts_known']}")
     print("failures: " + (", ".join(f"{k} {v}" for k, v in summary["failure_reasons"].items()) or "none"))
     print(f"median wall time per attempt: {summary['seconds_per_attempt_median']} s")

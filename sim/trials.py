@@ -20,7 +20,7 @@ from sim.baskets import Basket, basket_layout, build_basket
 from sim.config import TrialConfig
 from sim.robot import SimArm
 from sim.scenes import SceneLayout, WorkSurface
-from sim.world import Garment, SceneState, World
+from sim.world import Garment, SceneState, World, lies_on_furniture
 
 if TYPE_CHECKING:
     from sim.backend import SimRobot
@@ -36,6 +36,11 @@ class Outcome:
     reason: str
     garment_category: str | None
     inside_fraction: float
+    # Other garments this attempt moved off the furniture, and where: {"garment": category, "basket": the tub
+    # holding most of it or None, "inside": its share in that tub, "landed": that share is over
+    # baskets.inside_fraction}. The paper's protocol judges the pinched
+    # garment only; a sorting cell also answers for these.
+    carried: tuple[dict, ...] = ()
 
 
 class TrialWorld:
@@ -73,6 +78,7 @@ class TrialWorld:
         """Settle a new scene on the reachable patch, then stand the arm and the baskets beside it."""
         self.state = self.world.build_scene(rng, scene_type, categories, surface_override=self._reachable_patch)
         self.placed, self._steps = set(), 0
+        self._off_furniture: set[int] = set()  # garments off the sofa or bed at the last verdict
         T = cell_frame(self.cfg, self.state.layout)
         yaw = float(np.arctan2(T[1, 0], T[0, 0]))
         c, r = self.client, self.cfg.rail
@@ -147,10 +153,33 @@ class TrialWorld:
         return [g for g in self.state.garments if g.body not in self.placed]
 
     def judge(self, lifted_body: int | None, basket_name: str | None) -> Outcome:
-        """Did the lifted garment land in its own basket? Decided from the cloth's vertices."""
+        """Did the lifted garment land in its own basket? Decided from the cloth's vertices; the garments the
+        attempt carried along with it are reported in ``carried``."""
         if lifted_body is None:
             return Outcome(False, "nothing was lifted", None, 0.0)
         self.wake_all()
+        return replace(self._judge_lifted(lifted_body, basket_name), carried=self._carried_along(lifted_body))
+
+    def _carried_along(self, lifted_body: int) -> tuple[dict, ...]:
+        """Where the garments this attempt moved off the furniture, besides the one it lifted, lie now.
+
+        The pinch anchors one garment, but cloth lying on it or tangled with it can come up with it
+        and ride to its tub, or drop on the way. A garment already off the furniture at the last
+        verdict (an earlier attempt's, lifted or carried) is not this attempt's doing.
+        """
+        before, out = self._off_furniture, []
+        self._off_furniture = {g.body for g in self.state.garments
+                               if not lies_on_furniture(self.state.layout, g.vertices(self.client))}
+        for g in self.state.garments:
+            if g.body == lifted_body or g.body in before or g.body not in self._off_furniture:
+                continue
+            v = g.vertices(self.client)
+            share, tub = max((float(b.inside(v).mean()), b.name) for b in self.baskets)
+            out.append({"garment": g.category, "basket": tub if share > 0 else None, "inside": round(share, 3),
+                        "landed": share > self.cfg.baskets.inside_fraction})
+        return tuple(out)
+
+    def _judge_lifted(self, lifted_body: int, basket_name: str | None) -> Outcome:
         g = self.garment(lifted_body)
         inside = 0.0 if basket_name is None else float(self.basket(basket_name).inside(g.vertices(self.client)).mean())
         if g.blown_up(self.client):  # a simulator failure, not the cell's: named apart, still a failed attempt
@@ -350,7 +379,7 @@ class TrialSchedule:
         reason = o.reason if basket is not None else "the segmentation showed no garment, though one was left"
         target_id = int(truth[pixel[1], pixel[0]]) if pixel is not None else 0
         categories = self.cfg.world.scene.categories
-        return {"success": o.success, "reason": reason, "lifted": o.garment_category,
+        return {"success": o.success, "reason": reason, "lifted": o.garment_category, "carried_along": list(o.carried),
                 "inside_fraction": o.inside_fraction, "bin": bin_label(self.protocol.bins, b),
                 "round": episode.round, "part": bin_label(self.protocol.bins, episode.bin),
                 "attempt": self.attempt_no - 1, "scene": episode.scene, "scene_type": episode.scene_type,

@@ -37,6 +37,13 @@ BLOWN_UP_SPEED_MPS = 10.0  # a drop from 0.5 m lands at 3 m/s; anything far fast
 BLOWN_UP_STRETCH = 2.0  # cloth springs stretch by a few percent: two vertices twice their flat span apart is a blow-up
 
 
+def lies_on_furniture(layout: SceneLayout, vertices: np.ndarray) -> bool:
+    """Does most of a cloth lie on the layout's sofa or bed (within its outline, not below its seat by more than 15 cm)?"""
+    lo, hi = layout.furniture_bounds
+    on_top = np.all((vertices[:, :2] >= lo) & (vertices[:, :2] <= hi), axis=1) & (vertices[:, 2] > layout.surface.centre[2] - 0.15)
+    return bool(on_top.mean() >= 0.5)
+
+
 class SceneSetupError(RuntimeError):
     """The garments would not settle into a usable scene after the configured retries."""
 
@@ -259,15 +266,13 @@ class World:
 
     def _check_settled(self, layout: SceneLayout, garments: list[Garment]) -> str:
         """Empty string when every garment rests sanely on the furniture, else why not."""
-        lo, hi = layout.furniture_bounds
         for g in garments:
             v = g.vertices(self.client)
             if not np.all(np.isfinite(v)):
                 return f"{g.category} cloth blew up (non-finite vertices)"
             if v[:, 2].min() < -0.05 or np.ptp(v, axis=0).max() > 3.0 or self._max_speed > BLOWN_UP_SPEED_MPS:
                 return f"{g.category} cloth blew up (fell through the floor or stretched)"
-            on_top = np.all((v[:, :2] >= lo) & (v[:, :2] <= hi), axis=1) & (v[:, 2] > layout.surface.centre[2] - 0.15)
-            if on_top.mean() < 0.5:
+            if not lies_on_furniture(layout, v):
                 return f"{g.category} slid off the {layout.scene_type}"
         return ""
 

@@ -39,3 +39,19 @@ def test_the_overall_share_prints_as_successes_over_attempts_to_one_decimal():
     # 92/135 is 68.148%: a share kept to four digits (0.6815) would print as 68.2
     rows = [_row("0-40", i < 92, "sock", "sock", "sock") for i in range(135)]
     assert f"{100 * summarise(rows, BINS, 1)['success_rate']:.1f}" == "68.1"
+
+
+def test_garments_carried_along_are_counted_and_a_success_that_missorts_one_is_not_a_sorted_one():
+    skirt_in_scarf = {"garment": "skirt", "basket": "scarf", "inside": 0.8, "landed": True}
+    sock_in_own = {"garment": "sock", "basket": "sock", "inside": 0.9, "landed": True}
+    tie_on_floor = {"garment": "tie", "basket": None, "inside": 0.0, "landed": False}
+    rows = [{**_row("0-40", True, "scarf", "scarf", "scarf"), "carried_along": [skirt_in_scarf]},
+            {**_row("0-40", True, "sock", "sock", "sock"), "carried_along": [sock_in_own]},
+            {**_row("40-80", True, "top", "top", "top"), "carried_along": []},
+            {**_row("40-80", False, "top", "top", "top", "only 40% of the top landed in its basket"),
+             "carried_along": [tie_on_floor]}]
+    c = summarise(rows, BINS, 1)["carried_along"]
+    assert c["attempts_carrying"] == 3 and c["garments"] == 3
+    assert (c["into_their_own_basket"], c["into_another_basket"], c["onto_the_floor"]) == (1, 1, 1)
+    assert c["sorted_successes"] == 2 and c["attempts_known"] == 4  # the scarf's success put a skirt astray
+    assert summarise([_row("0-40", True, "sock", "sock", "sock")], BINS, 1)["carried_along"] is None  # a real cell

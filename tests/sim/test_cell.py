@@ -1,5 +1,6 @@
 """The sorting cell physically: a top lowered into its tub lands there, a pinch lifts only the garment it
-meets (a coarse one too, where no vertex lies between the pads), the arm keeps to its commanded joints,
+meets (a coarse one too, where no vertex lies between the pads), a garment carried along with the held one
+is reported where it ends up, the arm keeps to its commanded joints,
 the loop never chooses a point the arm does not serve, and a cell the arm cannot serve is refused."""
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from sim.backend import OracleSegmenter
 from sim.config import TrialConfig, validate_trials
 from sim.robot import jaw_contact
 from sim.trials import TrialWorld, preflight
+from sim.world import lies_on_furniture
 
 from .test_trials import _cfg, _oracle_point, _robot  # one small trial world and scene helper for the trial tests
 
@@ -65,6 +67,35 @@ def test_a_pinch_on_a_garment_lying_on_another_lifts_only_the_upper_one():
         assert set(t.arm.pinch.vertices) == {upper.body}, "only the garment the fingers met is held"
         rose = lower.vertices(t.client)[:, 2] - z_lower
         assert np.median(rose) < 0.02, "the garment underneath stayed where it lay"
+    finally:
+        t.close()
+
+
+def test_a_garment_lying_on_the_one_carried_away_is_reported_where_it_ends_up():
+    # The top stacked on the trousers; the pinch takes the trousers where nothing covers them.
+    t = TrialWorld(_cfg(flat=False, drop_reach_m=[0.31, 0.32], drop_across_m=[-0.01, 0.01]))
+    try:
+        robot = _robot(t, 5, ["trousers", "top"], "sofa")
+        lower, upper = t.state.garments
+        lo_v, up_v = t.arm.to_cell(lower.vertices(t.client)), t.arm.to_cell(upper.vertices(t.client))
+        ws_lo, ws_hi = robot.workspace
+        bare = np.array([np.linalg.norm(up_v[:, :2] - p[:2], axis=1).min() > 0.05 for p in lo_v])
+        served = np.all((lo_v >= ws_lo) & (lo_v <= ws_hi), axis=1)
+        candidates = np.nonzero(bare & served)[0]
+        assert candidates.size, "no bare part of the trousers to pinch"
+        point = lo_v[candidates[np.argmin(np.linalg.norm(lo_v[candidates, :2] - up_v[:, :2].mean(0), axis=1))]]
+        assert robot.pick(point, APPROACH).holding and robot.last_lifted == lower.body
+        assert robot.place("trousers").released
+        outcome = t.judge(robot.last_lifted, "trousers")
+        v = upper.vertices(t.client)
+        assert not lies_on_furniture(t.state.layout, v), "the scene no longer carries the top along with the trousers"
+        (carried,) = outcome.carried
+        assert carried["garment"] == "top"
+        share = {b.name: float(b.inside(v).mean()) for b in t.baskets}
+        where = max(share, key=share.get)
+        assert carried["basket"] == (where if share[where] > 0 else None)
+        assert carried["inside"] == pytest.approx(share[where], abs=1e-3)
+        assert t.judge(robot.last_lifted, "trousers").carried == (), "each garment carried along is reported once"
     finally:
         t.close()
 
@@ -219,7 +250,8 @@ def test_a_garment_carried_to_its_tub_leaves_the_others_as_they_lay_and_in_view(
     (other,) = [o for o in tw.state.garments if o is not held]
     assert np.mean(parked_during_carry) > 0.5, f"the resting {other.category} was parked for most of the carry"
     assert all(o.parked is None for o in tw.state.garments), "every garment is back once the placement ends"
-    assert tw.judge(robot.last_lifted, held.category).success
+    verdict = tw.judge(robot.last_lifted, held.category)
+    assert verdict.success and verdict.carried == (), "nothing else was carried off the seat"
     moved = np.linalg.norm(other.vertices(tw.client) - lay[other.body], axis=1)
     assert np.median(moved) < 0.005, f"the {other.category} lies where it lay"
     robot.observe()
