@@ -44,60 +44,59 @@ def test_a_top_lowered_into_its_tub_lands_there(tw, scene_type, seed):
     assert tw.basket("top").inside(top.vertices(tw.client)).mean() > 0.5  # the judge's verdict, from the cloth
 
 
-def test_a_pinch_on_a_garment_lying_on_another_lifts_only_the_upper_one():
-    # A tiny drop patch stacks the second garment on the first.
+@pytest.fixture
+def stacked():
+    """A top stacked on a pair of trousers (a tiny drop patch), with the robot over them."""
     t = TrialWorld(_cfg(flat=False, drop_reach_m=[0.31, 0.32], drop_across_m=[-0.01, 0.01]))
     try:
         robot = _robot(t, 5, ["trousers", "top"], "sofa")
         lower, upper = t.state.garments
-        lo_v, up_v = t.arm.to_cell(lower.vertices(t.client)), t.arm.to_cell(upper.vertices(t.client))
-        # A point of the upper garment with the lower one right beneath it, within the served region.
-        ws_lo, ws_hi = robot.workspace
-        served = np.all((up_v >= ws_lo) & (up_v <= ws_hi), axis=1)
-        def stacked(p: np.ndarray) -> bool:  # the lower garment right beneath, and nowhere higher around it
-            d = np.linalg.norm(lo_v[:, :2] - p[:2], axis=1)
-            return bool((d < 0.015).any() and (lo_v[d < 0.06, 2] < p[2] - 0.003).all())
-        near = np.array([stacked(p) for p in up_v])
-        candidates = np.nonzero(served & near)[0]
-        assert candidates.size, "the scene does not stack the top on the trousers"
-        point = up_v[candidates[np.argmax(up_v[candidates, 2])]]
-        z_lower = lower.vertices(t.client)[:, 2].copy()
-        result = robot.pick(point, APPROACH)
-        assert result.holding and robot.last_lifted == upper.body
-        assert set(t.arm.pinch.vertices) == {upper.body}, "only the garment the fingers met is held"
-        rose = lower.vertices(t.client)[:, 2] - z_lower
-        assert np.median(rose) < 0.02, "the garment underneath stayed where it lay"
+        yield t, robot, lower, upper, t.arm.to_cell(lower.vertices(t.client)), t.arm.to_cell(upper.vertices(t.client))
     finally:
         t.close()
 
 
-def test_a_garment_lying_on_the_one_carried_away_is_reported_where_it_ends_up():
-    # The top stacked on the trousers; the pinch takes the trousers where nothing covers them.
-    t = TrialWorld(_cfg(flat=False, drop_reach_m=[0.31, 0.32], drop_across_m=[-0.01, 0.01]))
-    try:
-        robot = _robot(t, 5, ["trousers", "top"], "sofa")
-        lower, upper = t.state.garments
-        lo_v, up_v = t.arm.to_cell(lower.vertices(t.client)), t.arm.to_cell(upper.vertices(t.client))
-        ws_lo, ws_hi = robot.workspace
-        bare = np.array([np.linalg.norm(up_v[:, :2] - p[:2], axis=1).min() > 0.05 for p in lo_v])
-        served = np.all((lo_v >= ws_lo) & (lo_v <= ws_hi), axis=1)
-        candidates = np.nonzero(bare & served)[0]
-        assert candidates.size, "no bare part of the trousers to pinch"
-        point = lo_v[candidates[np.argmin(np.linalg.norm(lo_v[candidates, :2] - up_v[:, :2].mean(0), axis=1))]]
-        assert robot.pick(point, APPROACH).holding and robot.last_lifted == lower.body
-        assert robot.place("trousers").released
-        outcome = t.judge(robot.last_lifted, "trousers")
-        v = upper.vertices(t.client)
-        assert not lies_on_furniture(t.state.layout, v), "the scene no longer carries the top along with the trousers"
-        (carried,) = outcome.carried
-        assert carried["garment"] == "top"
-        share = {b.name: float(b.inside(v).mean()) for b in t.baskets}
-        where = max(share, key=share.get)
-        assert carried["basket"] == (where if share[where] > 0 else None)
-        assert carried["inside"] == pytest.approx(share[where], abs=1e-3)
-        assert t.judge(robot.last_lifted, "trousers").carried == (), "each garment carried along is reported once"
-    finally:
-        t.close()
+def test_a_pinch_on_a_garment_lying_on_another_lifts_only_the_upper_one(stacked):
+    t, robot, lower, upper, lo_v, up_v = stacked
+    # A point of the upper garment with the lower one right beneath it, within the served region.
+    ws_lo, ws_hi = robot.workspace
+    served = np.all((up_v >= ws_lo) & (up_v <= ws_hi), axis=1)
+    def over_the_lower(p: np.ndarray) -> bool:  # the lower garment right beneath, and nowhere higher around it
+        d = np.linalg.norm(lo_v[:, :2] - p[:2], axis=1)
+        return bool((d < 0.015).any() and (lo_v[d < 0.06, 2] < p[2] - 0.003).all())
+    near = np.array([over_the_lower(p) for p in up_v])
+    candidates = np.nonzero(served & near)[0]
+    assert candidates.size, "the scene does not stack the top on the trousers"
+    point = up_v[candidates[np.argmax(up_v[candidates, 2])]]
+    z_lower = lower.vertices(t.client)[:, 2].copy()
+    result = robot.pick(point, APPROACH)
+    assert result.holding and robot.last_lifted == upper.body
+    assert set(t.arm.pinch.vertices) == {upper.body}, "only the garment the fingers met is held"
+    rose = lower.vertices(t.client)[:, 2] - z_lower
+    assert np.median(rose) < 0.02, "the garment underneath stayed where it lay"
+
+
+def test_a_garment_lying_on_the_one_carried_away_is_reported_where_it_ends_up(stacked):
+    # The pinch takes the trousers where the top lying on them does not cover them.
+    t, robot, lower, upper, lo_v, up_v = stacked
+    ws_lo, ws_hi = robot.workspace
+    bare = np.array([np.linalg.norm(up_v[:, :2] - p[:2], axis=1).min() > 0.05 for p in lo_v])
+    served = np.all((lo_v >= ws_lo) & (lo_v <= ws_hi), axis=1)
+    candidates = np.nonzero(bare & served)[0]
+    assert candidates.size, "no bare part of the trousers to pinch"
+    point = lo_v[candidates[np.argmin(np.linalg.norm(lo_v[candidates, :2] - up_v[:, :2].mean(0), axis=1))]]
+    assert robot.pick(point, APPROACH).holding and robot.last_lifted == lower.body
+    assert robot.place("trousers").released
+    outcome = t.judge(robot.last_lifted, "trousers")
+    v = upper.vertices(t.client)
+    assert not lies_on_furniture(t.state.layout, v), "the scene no longer carries the top along with the trousers"
+    (carried,) = outcome.carried
+    assert carried["garment"] == "top"
+    share = {b.name: float(b.inside(v).mean()) for b in t.baskets}
+    where = max(share, key=share.get)
+    assert carried["basket"] == (where if share[where] > 0 else None)
+    assert carried["inside"] == pytest.approx(share[where], abs=1e-3)
+    assert t.judge(robot.last_lifted, "trousers").carried == (), "each garment carried along is reported once"
 
 
 @pytest.mark.parametrize("category,seed", [("sock", 1), ("trousers", 3)])
