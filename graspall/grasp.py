@@ -37,13 +37,40 @@ class GraspPixel:
     region_class_id: int | None = None  # plan_grasp: c*, the paper's basket, kept where class_id is the held one
 
 
-def _largest_class(mask: np.ndarray, valid: np.ndarray) -> tuple[int, np.ndarray]:
+def _largest_class(mask: np.ndarray, valid: np.ndarray, avoid: set[int] | frozenset = frozenset()) -> tuple[int, np.ndarray]:
+    """The class with the most pixels, passing over those in ``avoid`` while any other is there."""
     counts = np.bincount(mask[valid & (mask > 0) & (mask != 255)].ravel(), minlength=1)
     counts[0] = 0
     if counts.max() == 0:
         raise NoGraspError("no garment pixel with valid depth in the mask")
-    c = int(np.argmax(counts))  # ties go to the lower class id, deterministically
+    free = counts.copy()
+    free[[c for c in avoid if c < len(free)]] = 0
+    c = int(np.argmax(free if free.max() > 0 else counts))  # ties go to the lower class id, deterministically
     return c, (mask == c) & valid
+
+
+ON_TOP_BORDER_PX = 2  # how far either side of a shared border the depths are compared
+
+
+def covered_classes(mask: np.ndarray, depth: np.ndarray, margin_m: float) -> set[int]:
+    """The garment classes another garment lies on, seen from above: along their shared border the other
+    class is nearer the camera by more than ``margin_m`` (medians of the border pixels on either side).
+
+    Lifting a garment that something lies on lifts that too (docs/cell.md, "What comes up with the
+    held garment"); one that nothing lies on comes up alone.
+    """
+    valid = depth > 0
+    classes = [int(c) for c in np.unique(mask[valid]) if 0 < c < 255]
+    kernel = np.ones((2 * ON_TOP_BORDER_PX + 1,) * 2, np.uint8)
+    region = {c: (mask == c) & valid for c in classes}
+    near = {c: cv2.dilate(region[c].astype(np.uint8), kernel).astype(bool) for c in classes}
+    covered = set()
+    for a in classes:
+        for b in classes:
+            a_side, b_side = region[a] & near[b], region[b] & near[a]
+            if a != b and a_side.any() and b_side.any() and np.median(depth[a_side]) - np.median(depth[b_side]) > margin_m:
+                covered.add(a)
+    return covered
 
 
 def _rect_centre(region: np.ndarray) -> tuple[float, float]:
@@ -89,14 +116,15 @@ def clear_of_ends(region: np.ndarray, end_share: float) -> np.ndarray:
 
 
 def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0,
-                  end_share: float = 0.0) -> GraspPixel:
+                  end_share: float = 0.0, on_top_margin_m: float = 0.0) -> GraspPixel:
     """The paper's depth-optimal grasp pixel; ``k`` is the number of nearest-to-camera candidates.
 
     ``clearance_px`` (ours; 0 = the paper's search) keeps the candidates that far from other
     garments, where there are such pixels: the jaw's footprint around the point then holds
     only the chosen garment, so the pinch cannot take a neighbour lying higher beside it.
     ``end_share`` (ours; 0 = the paper's search) keeps them off that share of the class region's
-    length at each end (``clear_of_ends``).
+    length at each end (``clear_of_ends``). ``on_top_margin_m`` > 0 (ours; 0 = the paper's largest class) passes
+    over a class another garment lies on (``covered_classes``) while one that nothing lies on is there.
     """
     if k < 1:
         raise ValueError(f"k must be a positive count of candidate pixels, got {k}")
@@ -105,7 +133,7 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
     if mask.shape != depth.shape:
         raise ValueError(f"mask {mask.shape} and depth {depth.shape} differ in shape")
     valid = depth > 0
-    c, region = _largest_class(mask, valid)
+    c, region = _largest_class(mask, valid, covered_classes(mask, depth, on_top_margin_m) if on_top_margin_m > 0 else frozenset())
     centre = _rect_centre(region)
     v, u = np.nonzero(clear_of_other_garments(mask, clear_of_ends(region, end_share), c, clearance_px))
     d = depth[v, u]
@@ -114,16 +142,18 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
     return GraspPixel(int(u[best]), int(v[best]), c, int(region.sum()), centre)
 
 
-def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray | None = None) -> GraspPixel:
+def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray | None = None,
+                     on_top_margin_m: float = 0.0) -> GraspPixel:
     """The baseline: the centre of the largest class's minimum-area rectangle, on the garment or not.
 
     ``excluded`` (H, W bool) are pixels the grasp may not be put on (where an earlier pick of the
     scene failed). A centre off the garment stays where it is, as the paper's baseline has it, but
     once a pick there has failed the same centre would come back unchanged (its bare pixels are
     nobody's to remove), so an excluded centre gives way to the region's pixel nearest to it.
+    ``on_top_margin_m`` as in ``depth_optimal``.
     """
     valid = depth > 0
-    c, region = _largest_class(mask, valid)
+    c, region = _largest_class(mask, valid, covered_classes(mask, depth, on_top_margin_m) if on_top_margin_m > 0 else frozenset())
     centre = _rect_centre(region)
     h, w = mask.shape
     u, v = int(np.clip(round(centre[0]), 0, w - 1)), int(np.clip(round(centre[1]), 0, h - 1))
@@ -137,13 +167,13 @@ def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray |
 
 
 def choose(strategy: str, mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0,
-           excluded: np.ndarray | None = None, end_share: float = 0.0) -> GraspPixel:
+           excluded: np.ndarray | None = None, end_share: float = 0.0, on_top_margin_m: float = 0.0) -> GraspPixel:
     """The strategy's grasp pixel in ``mask``; ``excluded`` pixels (failed picks' surroundings) are never
     chosen (depth-optimal searches only garment pixels, and the caller has cleared those from ``mask``)."""
     if strategy == "depth-optimal":
-        return depth_optimal(mask, depth, k, clearance_px, end_share)
+        return depth_optimal(mask, depth, k, clearance_px, end_share, on_top_margin_m)
     if strategy == "centre":
-        return geometric_centre(mask, depth, excluded)
+        return geometric_centre(mask, depth, excluded, on_top_margin_m)
     raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")
 
 
@@ -197,7 +227,8 @@ def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: fl
                clearance_m: float, decision_radius_m: float, closer_look_m: float = 0.0,
                look: Callable[[Window], np.ndarray] | None = None,
                name: Callable[[np.ndarray, int, int], int | None] | None = None,
-               excluded: np.ndarray | None = None, end_share: float = 0.0) -> GraspPixel | None:
+               excluded: np.ndarray | None = None, end_share: float = 0.0,
+               on_top_margin_m: float = 0.0) -> GraspPixel | None:
     """The grasp pixel searched in ``searched`` and the basket class of the garment under it; None if none.
 
     ``seen`` is the whole frame's segmentation (the grasped garment may run past the searched
@@ -209,12 +240,13 @@ def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: fl
     ``seen`` (``instance_class``). Off every garment (the centre strategy's pixel can be), the
     class stays the searched region's. ``excluded`` (H, W bool) are pixels no grasp may go to (where a
     pick of this scene failed), cleared from ``searched`` by the caller; ``end_share`` keeps depth-optimal
-    candidates off the ends of the region's length (``clear_of_ends``).
+    candidates off the ends of the region's length (``clear_of_ends``), ``on_top_margin_m`` passes over a
+    class another garment lies on (``covered_classes``).
     """
     garment = (searched > 0) & (searched != 255) & (depth > 0)
     clearance_px = clearance_m * fx / float(np.median(depth[garment])) if garment.any() and clearance_m > 0 else 0.0
     try:
-        g = choose(strategy, searched, depth, k, clearance_px, excluded, end_share)
+        g = choose(strategy, searched, depth, k, clearance_px, excluded, end_share, on_top_margin_m)
     except NoGraspError:
         return None
     if name is not None:

@@ -123,7 +123,7 @@ class GraspLoop:
             def name(whole: np.ndarray, u: int, v: int) -> int | None:
                 return self.namer.name(obs, whole, u, v, pr.segmentation_turns)
         g = plan_grasp(seen, mask, obs.depth, float(obs.intrinsics[0, 0]), pr.strategy, pr.k, pr.clearance_m,
-                       pr.decision_radius_m, pr.closer_look_m, look, name, excluded, pr.end_share)
+                       pr.decision_radius_m, pr.closer_look_m, look, name, excluded, pr.end_share, pr.on_top_margin_m)
         return seen, mask, g
 
     def _segment(self, obs: Observation) -> np.ndarray:

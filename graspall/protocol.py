@@ -32,6 +32,10 @@ class TrialProtocol:
     # Depth-optimal candidates keep off this share of the class region's length at each end (ours; 0 = the
     # paper's search): a long garment held near an end hangs at nearly full length over its tub's wall.
     end_share: float = 0.0
+    # The garment on top first (ours; 0 = the paper's largest class): both strategies pass over a class that
+    # another garment lies on (along their shared border the other is nearer the camera by more than this),
+    # while one that nothing lies on is in view: lifting the one underneath carries the other along.
+    on_top_margin_m: float = 0.0
     # The basket: the majority class of the garment under the grasp pixel, over its pixels within this
     # radius of it (ours; the paper takes the largest class in the frame). 0 = the whole connected region.
     decision_radius_m: float = 0.06
@@ -68,6 +72,8 @@ def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtoco
     require(0 <= p.clearance_m <= 0.15, f"{where}.clearance_m", f"must be in [0, 0.15] m, got {p.clearance_m}")
     require(0 <= p.end_share <= 0.4, f"{where}.end_share",
             f"must be in [0, 0.4] of the region's length at each end (0 = the paper's search), got {p.end_share}")
+    require(0 <= p.on_top_margin_m <= 0.05, f"{where}.on_top_margin_m",
+            f"must be in [0, 0.05] m (0 = the paper's largest class), got {p.on_top_margin_m}")
     require(0 <= p.decision_radius_m <= 1.0, f"{where}.decision_radius_m",
             f"must be in [0, 1] m (0 = the whole garment region), got {p.decision_radius_m}")
     require(p.closer_look_m == 0 or 0.1 <= p.closer_look_m <= 3.0, f"{where}.closer_look_m",

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from graspall.config import ConfigError
-from graspall.grasp import (NoGraspError, choose, clear_of_ends, deproject, depth_optimal, geometric_centre,
+from graspall.grasp import (NoGraspError, choose, clear_of_ends, covered_classes, deproject, depth_optimal, geometric_centre,
                             instance_class, look_window, plan_grasp)
 from graspall.protocol import TrialProtocol, validate_protocol
 
@@ -37,6 +37,27 @@ def test_small_k_keeps_only_the_highest_point():
     mask, depth = _scene()
     g = depth_optimal(mask, depth, k=4)
     assert 6 <= g.u <= 7 and 25 <= g.v <= 26
+
+
+def test_on_top_first_passes_over_a_garment_another_lies_on_and_not_one_lying_beside_it():
+    mask = np.zeros((60, 60), np.uint8)
+    depth = np.full((60, 60), 1.10, np.float32)  # the seat
+    mask[10:50, 10:50], depth[10:50, 10:50] = 4, 1.09  # a skirt on the seat
+    mask[25:35, 25:35], depth[25:35, 25:35] = 7, 1.08  # a sock lying on the skirt, 1 cm nearer the camera
+    assert covered_classes(mask, depth, 0.005) == {4} and covered_classes(mask, depth, 0.015) == set()
+    assert depth_optimal(mask, depth, k=20).class_id == 4, "the paper's search takes the largest class"
+    assert depth_optimal(mask, depth, k=20, on_top_margin_m=0.005).class_id == 7
+    assert geometric_centre(mask, depth, on_top_margin_m=0.005).class_id == 7
+    beside = np.zeros((60, 60), np.uint8)
+    beside[10:50, 5:30], beside[10:50, 30:55] = 4, 7  # side by side on the seat, as high
+    flat = np.full((60, 60), 1.09, np.float32)
+    assert covered_classes(beside, flat, 0.005) == set()
+    mask[40:50, 10:18], depth[40:50, 10:18] = 2, 1.08  # a smaller glove on the skirt too: only the skirt is passed over
+    assert depth_optimal(mask, depth, k=20, on_top_margin_m=0.005).class_id == 7
+    mask[mask == 4] = 0  # nothing lain on left in view: the largest as before
+    assert depth_optimal(mask, depth, k=20, on_top_margin_m=0.005).class_id == 7
+    with pytest.raises(ConfigError, match="protocol.on_top_margin_m"):
+        validate_protocol(TrialProtocol(on_top_margin_m=0.1))
 
 
 def test_end_share_keeps_the_pick_off_a_long_garments_ends_at_any_angle():
