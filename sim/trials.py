@@ -6,7 +6,7 @@ cell's pick area, the band of the seat or mattress the arm serves from the rail;
 overhead camera looks at that area.
 Success judging sits here, with the trial logic, not in the arm: a trial succeeds when
 the garment that was lifted is of the basket's category and most of its vertices rest
-inside that basket.
+inside that basket; the judge also reports any other garment the attempt carried off the furniture.
 """
 from __future__ import annotations
 
@@ -38,8 +38,8 @@ class Outcome:
     inside_fraction: float
     # Other garments this attempt moved off the furniture, and where: {"garment": category, "basket": the tub
     # holding most of it or None, "inside": its share in that tub, "landed": that share is over
-    # baskets.inside_fraction}. The paper's protocol judges the pinched
-    # garment only; a sorting cell also answers for these.
+    # baskets.inside_fraction}. The paper's protocol judges the pinched garment only; a sorting cell also
+    # answers for these.
     carried: tuple[dict, ...] = ()
 
 
