@@ -37,8 +37,11 @@ class GraspPixel:
     region_class_id: int | None = None  # plan_grasp: c*, the paper's basket, kept where class_id is the held one
 
 
-def _largest_class(mask: np.ndarray, valid: np.ndarray, avoid: set[int] | frozenset = frozenset()) -> tuple[int, np.ndarray]:
-    """The class with the most pixels, passing over those in ``avoid`` while any other is there."""
+def _largest_class(mask: np.ndarray, depth: np.ndarray, on_top_margin_m: float = 0.0) -> tuple[int, np.ndarray]:
+    """The class with the most pixels of valid depth; with ``on_top_margin_m`` > 0, passing over the classes
+    another garment lies on (``covered_classes``) while any other is there."""
+    valid = depth > 0
+    avoid = covered_classes(mask, depth, on_top_margin_m) if on_top_margin_m > 0 else set()
     counts = np.bincount(mask[valid & (mask > 0) & (mask != 255)].ravel(), minlength=1)
     counts[0] = 0
     if counts.max() == 0:
@@ -132,8 +135,7 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
         raise ValueError(f"end_share must be in [0, 0.5) of the region's length, got {end_share}")
     if mask.shape != depth.shape:
         raise ValueError(f"mask {mask.shape} and depth {depth.shape} differ in shape")
-    valid = depth > 0
-    c, region = _largest_class(mask, valid, covered_classes(mask, depth, on_top_margin_m) if on_top_margin_m > 0 else frozenset())
+    c, region = _largest_class(mask, depth, on_top_margin_m)
     centre = _rect_centre(region)
     v, u = np.nonzero(clear_of_other_garments(mask, clear_of_ends(region, end_share), c, clearance_px))
     d = depth[v, u]
@@ -152,8 +154,7 @@ def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray |
     nobody's to remove), so an excluded centre gives way to the region's pixel nearest to it.
     ``on_top_margin_m`` as in ``depth_optimal``.
     """
-    valid = depth > 0
-    c, region = _largest_class(mask, valid, covered_classes(mask, depth, on_top_margin_m) if on_top_margin_m > 0 else frozenset())
+    c, region = _largest_class(mask, depth, on_top_margin_m)
     centre = _rect_centre(region)
     h, w = mask.shape
     u, v = int(np.clip(round(centre[0]), 0, w - 1)), int(np.clip(round(centre[1]), 0, h - 1))

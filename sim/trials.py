@@ -168,12 +168,13 @@ class TrialWorld:
         verdict (an earlier attempt's, lifted or carried) is not this attempt's doing.
         """
         before, out = self._off_furniture, []
-        self._off_furniture = {g.body for g in self.state.garments
-                               if not lies_on_furniture(self.state.layout, g.vertices(self.client))}
+        off = {g.body: v for g in self.state.garments
+               if not lies_on_furniture(self.state.layout, v := g.vertices(self.client))}
+        self._off_furniture = set(off)
         for g in self.state.garments:
-            if g.body == lifted_body or g.body in before or g.body not in self._off_furniture:
+            if g.body == lifted_body or g.body in before or g.body not in off:
                 continue
-            v = g.vertices(self.client)
+            v = off[g.body]
             share, tub = max((float(b.inside(v).mean()), b.name) for b in self.baskets)
             out.append({"garment": g.category, "basket": tub if share > 0 else None, "inside": round(share, 3),
                         "landed": share > self.cfg.baskets.inside_fraction})
