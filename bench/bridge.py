@@ -51,6 +51,9 @@ class FixedFrameDriver(Driver):
     def place(self, basket: str) -> PlaceResult:
         return PlaceResult(False, basket, "no arm")
 
+    def set_down(self) -> None:
+        pass  # it never holds anything
+
     def home(self) -> None:
         pass
 

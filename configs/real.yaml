@@ -71,5 +71,6 @@ protocol:                        # a real cell's trial protocol (graspall/protoc
   lift_look_share: 0.85          # the look after the lift (a second frame while the arm holds the cloth)
   lift_look_rise_m: 0.03
   lift_look_min_px: 20
+  set_down_share: 0.0            # > 0: a second class of this share of the lifted cloth: set down, pick again
 cell:
   attempts: 10                   # attempts on a real cell per run (run_real.py --attempts)

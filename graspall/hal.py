@@ -118,6 +118,11 @@ class Robot(abc.ABC):
         """Carry what is held over ``basket`` and release it."""
 
     @abc.abstractmethod
+    def set_down(self) -> None:
+        """Lower what is held back onto the spot the last pick took it from, open, and rise clear of it
+        (the loop's answer to a pick that brought up two garments); holding nothing, only open."""
+
+    @abc.abstractmethod
     def home(self) -> None:
         """Move to the rest pose clear of the camera's view."""
 

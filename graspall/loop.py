@@ -7,7 +7,7 @@ not judge success: the world (sim) or an operator (real) does, through ``on_atte
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Protocol
 
 import numpy as np
@@ -48,6 +48,9 @@ class Attempt:
     placed: bool = False
     reason: str = ""  # why the attempt stopped short, if it did
     renamed_from: str | None = None  # the planned basket, where the look after the lift sent the cloth elsewhere
+    lifted_seen: dict[str, int] | None = None  # the look after the lift: pixels of lifted cloth per class it names
+    set_down_from: str | None = None  # the first pick's planned basket, where it brought up two garments and was set down
+    set_down_seen: dict[str, int] | None = None  # that first pick's lifted cloth per class
     seconds: dict[str, float] = field(default_factory=dict)
     joint_path: list[list[float]] = field(default_factory=list, repr=False)  # (rad) the pick's, as the robot reported
     observation: Observation | None = field(default=None, repr=False)
@@ -107,8 +110,10 @@ class GraspLoop:
         _, mask, g = self._plan(obs)
         return mask, g
 
-    def _plan(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, GraspPixel | None]:
-        """``plan`` with the whole frame's segmentation first (the look after the lift compares with it)."""
+    def _plan(self, obs: Observation, going_for: int | None = None) -> tuple[np.ndarray, np.ndarray, GraspPixel | None]:
+        """``plan`` with the whole frame's segmentation first (the look after the lift compares with it);
+        ``going_for``: a class id searched for first, while it is in view (every other is passed over, and
+        still kept clear of), and the basket of a grasp on it."""
         pr = self.protocol
         seen = self._segment(obs)
         points = base_points(obs)
@@ -123,7 +128,10 @@ class GraspLoop:
             def name(whole: np.ndarray, u: int, v: int) -> int | None:
                 return self.namer.name(obs, whole, u, v, pr.segmentation_turns)
         g = plan_grasp(seen, mask, obs.depth, float(obs.intrinsics[0, 0]), pr.strategy, pr.k, pr.clearance_m,
-                       pr.decision_radius_m, pr.closer_look_m, look, name, excluded, pr.end_share, pr.on_top_margin_m)
+                       pr.decision_radius_m, pr.closer_look_m, look, name, excluded, pr.end_share, pr.on_top_margin_m,
+                       frozenset(range(1, len(self.class_names) + 1)) - {going_for} if going_for else frozenset())
+        if g is not None and going_for and g.region_class_id == going_for:
+            g = replace(g, class_id=going_for)
         return seen, mask, g
 
     def _segment(self, obs: Observation) -> np.ndarray:
@@ -133,58 +141,99 @@ class GraspLoop:
             raise ValueError(f"segmenter returned a {seen.shape} mask for a {obs.depth.shape} frame")
         return seen
 
-    def look_after_lift(self, obs: Observation, seen: np.ndarray, planned: int) -> int | None:
-        """The class the cloth in the fingers shows in a second frame, where it is another than ``planned``
-        and the look is sure of it (``protocol.lift_look_share``), else None; the frame is taken with the
-        arm where the pick left it, holding the cloth up."""
-        pr = self.protocol
+    def look_after_lift(self, obs: Observation, seen: np.ndarray) -> np.ndarray:
+        """Pixel counts per class id of the cloth in the fingers (``lifted_votes``), from a second frame taken
+        with the arm where the pick left it, holding the cloth up, against the first (``obs``, ``seen``)."""
         after = self.robot.observe()
-        votes = lifted_votes(seen, obs.depth, self._segment(after), after.depth, pr.lift_look_rise_m)
-        return renamed_by_lift(votes, planned, pr.lift_look_share, pr.lift_look_min_px)
+        return lifted_votes(seen, obs.depth, self._segment(after), after.depth, self.protocol.lift_look_rise_m)
 
     def attempt(self, index: int = 0) -> Attempt:
         """One attempt. When the segmentation shows nothing to grasp, the attempt has no basket and
-        ``reason`` NOTHING_SEEN; whether that was a miss or an empty workspace is the judge's call."""
+        ``reason`` NOTHING_SEEN; whether that was a miss or an empty workspace is the judge's call.
+
+        Where the look after the lift sees two garments come up (``protocol.set_down_share``), the
+        robot sets them down where they lay and the attempt picks once more, going for the one that
+        came along (the other class of the lifted cloth: cloth lying on the garment pinched); the
+        attempt is then its second pick (``set_down_from`` names the first's basket).
+        """
+        a, votes = self._pick(index)
+        if votes is not None and self._two_garments_up(votes):
+            t0 = time.perf_counter()
+            self.robot.set_down()
+            self.robot.home()  # out of the camera's view before the next look
+            first, set_down_s = a, time.perf_counter() - t0
+            retry, _ = self._pick(index, going_for=self._came_along(votes, first))
+            seconds = {k: first.seconds.get(k, 0.0) + retry.seconds.get(k, 0.0) for k in {**first.seconds, **retry.seconds}}
+            a = retry
+            if retry.point_base is None:  # nothing left to pick (the pair fell out of reach): the attempt failed
+                a = first
+                a.holding, a.reason = False, f"set two garments down, then: {retry.reason}"
+            a.luminance, a.set_down_from, a.set_down_seen = first.luminance, first.basket, first.lifted_seen
+            a.seconds = {**seconds, "set_down": set_down_s}
+        if a.holding:
+            t2 = time.perf_counter()
+            place = self.robot.place(a.basket)
+            a.placed, a.reason = place.released, place.reason
+            a.seconds["act"] = a.seconds.get("act", 0.0) + time.perf_counter() - t2
+        if a.point_base is not None:
+            t3 = time.perf_counter()
+            self.robot.home()
+            a.seconds["act"] = a.seconds.get("act", 0.0) + time.perf_counter() - t3
+        return a
+
+    def _two_garments_up(self, votes: np.ndarray) -> bool:
+        """Does the lifted cloth show a second class of at least ``protocol.set_down_share`` of it?"""
+        pr = self.protocol
+        total = int(votes.sum())
+        if pr.set_down_share == 0 or total < pr.lift_look_min_px:
+            return False
+        return bool(np.sort(votes)[-2] >= pr.set_down_share * total) if len(votes) > 1 else False
+
+    def _came_along(self, votes: np.ndarray, first: Attempt) -> int:
+        """The class of the lifted cloth's votes, other than the one the pick planned, with the most pixels."""
+        others = votes.copy()
+        others[self.class_names.index(first.renamed_from or first.basket) + 1] = 0
+        return int(np.argmax(others))
+
+    def _pick(self, index: int, going_for: int | None = None) -> tuple[Attempt, np.ndarray | None]:
+        """Observe, plan (``going_for``: as in ``_plan``), pick and look after the lift; the attempt holding
+        the cloth or saying why not, and the lifted cloth's votes where looked."""
         t0 = time.perf_counter()
         obs = self.robot.observe()
         t1 = time.perf_counter()
-        seen, mask, g = self._plan(obs)
+        seen, mask, g = self._plan(obs, going_for)
         t2 = time.perf_counter()
         a = Attempt(index, luminance(obs.rgb), observation=obs, mask=mask)
+        a.seconds = {"observe": t1 - t0, "perception": t2 - t1}
         if g is None:
             a.reason = NOTHING_SEEN
-            a.seconds = {"observe": t1 - t0, "perception": t2 - t1}
-            return a
+            return a, None
         a.class_id, a.pixel = g.class_id, (g.u, g.v)
         a.basket = self.class_names[g.class_id - 1]
         depth = float(obs.depth[g.v, g.u])
         if depth <= 0:  # the centre strategy may land on a pixel without depth
             a.reason = "no depth at the chosen pixel"
-            a.seconds = {"observe": t1 - t0, "perception": t2 - t1}
-            return a
+            return a, None
         a.point_base = deproject(g.u, g.v, depth, obs.intrinsics, obs.T_base_cam).tolist()
         t3 = time.perf_counter()
         pick = self.robot.pick(np.array(a.point_base), self.protocol.approach_height_m)
         a.holding, a.joint_path = pick.holding, [list(map(float, q)) for q in pick.joint_path]
+        a.seconds.update(choose=t3 - t2, act=time.perf_counter() - t3)
         if not pick.holding:
             self._failed_points.append(np.array(a.point_base))
-        looked = {}
-        if pick.holding:
-            if self.protocol.lift_look_share > 0:  # a pinch can take a neighbour: send what is held where it belongs
-                t4 = time.perf_counter()
-                renamed = self.look_after_lift(obs, seen, g.class_id)
-                if renamed is not None:
-                    a.class_id, a.renamed_from = renamed, a.basket
-                    a.basket = self.class_names[renamed - 1]
-                looked = {"lift_look": time.perf_counter() - t4}
-            place = self.robot.place(a.basket)
-            a.placed, a.reason = place.released, place.reason
-        else:
             a.reason = pick.reason
-        self.robot.home()
-        a.seconds = {"observe": t1 - t0, "perception": t2 - t1, "choose": t3 - t2,
-                     "act": time.perf_counter() - t3 - looked.get("lift_look", 0.0), **looked}
-        return a
+            return a, None
+        if self.protocol.lift_look_share == 0:
+            return a, None
+        t4 = time.perf_counter()  # a pinch can take a neighbour: send what is held where it belongs
+        votes = self.look_after_lift(obs, seen)
+        a.lifted_seen = {self.class_names[c - 1]: int(n) for c, n in enumerate(votes) if c and n}
+        renamed = renamed_by_lift(votes, g.class_id, self.protocol.lift_look_share, self.protocol.lift_look_min_px)
+        if renamed is not None:
+            a.class_id, a.renamed_from = renamed, a.basket
+            a.basket = self.class_names[renamed - 1]
+        a.seconds["lift_look"] = time.perf_counter() - t4
+        return a, votes
 
     def run(self, on_attempt: Callable[[Attempt], None] | None = None, max_attempts: int | None = None) -> list[Attempt]:
         """Attempt until the segmentation shows nothing to grasp (reported, then the run ends) or the budget is spent."""

@@ -5,8 +5,8 @@ basket; an attempt succeeds when the garment of the target category is placed in
 category's basket; 15 attempts per luminance bin (0-40, 40-80, 80-120), 3 rounds. The
 loop's own settings (grasp strategy, candidate count, approach height, the exclusion
 around a failed point, the clearance from other garments and from a garment's ends, the radius
-the basket is voted over, the closer look, the segmenter's test-time turns, the look after the lift) are part of it, so a trial
-run over the bridge is the same trial as one in the simulator: the sim twin sends this
+the basket is voted over, the closer look, the segmenter's test-time turns, the look after the
+lift and what it does with two garments) are part of it, so a trial run over the bridge is the same trial as one in the simulator: the sim twin sends this
 object whole and the client rebuilds it with ``protocol_from_dict``.
 """
 from __future__ import annotations
@@ -53,6 +53,11 @@ class TrialProtocol:
     lift_look_share: float = 0.85
     lift_look_rise_m: float = 0.03
     lift_look_min_px: int = 20
+    # Two garments up (ours): where the look after the lift sees a second class of at least this share of the
+    # lifted cloth (cloth lying on the pinched garment comes up with it), the robot sets what it holds down where
+    # it lay and the attempt picks once more, passing over the class it held while another is in view.
+    # 0 = off (the pair is placed together, by the held garment's class).
+    set_down_share: float = 0.0
 
 
 def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtocol:
@@ -84,6 +89,9 @@ def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtoco
             f"must be 0 (off) or in (0.5, 1] (a majority of the lifted cloth's pixels), got {p.lift_look_share}")
     require(0.005 <= p.lift_look_rise_m <= 0.3, f"{where}.lift_look_rise_m",
             f"must be in [0.005, 0.3] m, got {p.lift_look_rise_m}")
+    require(p.set_down_share == 0 or (0 < p.set_down_share <= 0.5 and p.lift_look_share > 0), f"{where}.set_down_share",
+            f"must be 0 (off) or in (0, 0.5] (a minority of the lifted cloth's pixels) with the look after the lift "
+            f"on (lift_look_share > 0), got {p.set_down_share}")
     require(p.lift_look_min_px >= 1, f"{where}.lift_look_min_px", f"must be a positive pixel count, got {p.lift_look_min_px}")
     return p
 

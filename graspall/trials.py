@@ -25,6 +25,7 @@ def attempt_row(rnd: int, index: int, scene: int, scene_type: str, bin_name: str
     scene was lit for: rows are numbered within their (round, part))."""
     return {"round": rnd, "part": outcome.get("part"), "attempt": index, "scene": scene, "scene_type": scene_type,
             "luminance": round(a.luminance, 2), "bin": bin_name, "predicted": a.basket, "renamed_from": a.renamed_from,
+            "lifted_seen": a.lifted_seen, "set_down_from": a.set_down_from, "set_down_seen": a.set_down_seen,
             "lifted": outcome["lifted"], "target": outcome.get("target"), "success": bool(outcome["success"]),
             "reason": a.reason if not a.holding else (outcome["reason"] or a.reason),
             "inside_fraction": round(float(outcome["inside_fraction"]), 3), "pixel": a.pixel,
@@ -142,8 +143,10 @@ def summarise(rows: list[dict], bins: list[list[float]], rounds: int) -> dict:
     # its basket, and the attempt then succeeds); renamed: the attempts whose basket that look changed.
     other = [x for x in rows if x.get("lifted") and x.get("target") and x["lifted"] != x["target"]]
     renamed = [x for x in rows if x.get("renamed_from")]
+    set_down = [x for x in rows if x.get("set_down_from")]  # two garments came up: set down, picked again
     lift_look = {"lifts_of_another_garment": len(other), "of_them_placed_right": sum(x["success"] for x in other),
-                 "renamed": len(renamed), "renamed_to_the_lifted_garment": sum(x["predicted"] == x["lifted"] for x in renamed)}
+                 "renamed": len(renamed), "renamed_to_the_lifted_garment": sum(x["predicted"] == x["lifted"] for x in renamed),
+                 "set_down": len(set_down), "of_them_successes": sum(x["success"] for x in set_down)}
     secs = [sum(x["seconds"].values()) for x in rows]
     wins = int(sum(x["success"] for x in rows))
     # six digits: a share kept to four and printed to one decimal rounds twice (92/135 would print 68.2, not 68.1)
@@ -161,11 +164,13 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, bins: list[list[fl
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "summary.json", {**meta, **summary})
     fields = ["round", "part", "attempt", "scene", "scene_type", "luminance", "bin", "predicted", "target", "lifted", "success",
-              "inside_fraction", "reason", "renamed_from", "carried_along"]
+              "inside_fraction", "reason", "renamed_from", "lifted_seen", "set_down_from", "carried_along"]
 
     def cell(x: dict, f: str) -> str:
         if f == "carried_along" and x.get(f) is not None:
             return _csv("; ".join(carried_label(c) for c in x[f]))
+        if f == "lifted_seen" and x.get(f):
+            return _csv(" ".join(f"{k}:{n}" for k, n in x[f].items()))
         return _csv(x.get(f))
     lines = [",".join(fields)] + [",".join(cell(x, f) for f in fields) for x in rows]
     atomic_write_bytes(out / "attempts.csv", ("\n".join(lines) + "\n").encode())
@@ -214,6 +219,9 @@ def print_table(summary: dict) -> None:
         print(f"the pinch took another garment than the one under the point: {look['lifts_of_another_garment']} "
               f"({look['of_them_placed_right']} placed right); the look after the lift renamed {look['renamed']} "
               f"({look['renamed_to_the_lifted_garment']} to the garment lifted)")
+        if look.get("set_down"):
+            print(f"two garments came up, set down and picked again: {look['set_down']} attempts "
+                  f"({look['of_them_successes']} succeeded)")
     carried = summary.get("carried_along")
     if carried:
         print(f"other garments carried off the furniture: {carried['garments']} in {carried['attempts_carrying']} attempts "

@@ -213,6 +213,9 @@ class BridgeRobot(Robot):
         m = self.client.call("place", {"basket": basket})
         return PlaceResult(bool(m.body["released"]), m.body.get("basket", basket), m.body.get("reason", ""))
 
+    def set_down(self) -> None:
+        self.client.call("set_down")
+
     def home(self) -> None:
         self.client.call("home")
 
@@ -259,6 +262,9 @@ class DryRunRobot(Robot):
 
     def place(self, basket: str) -> PlaceResult:
         return PlaceResult(False, basket, "dry run")
+
+    def set_down(self) -> None:
+        pass  # a dry run never holds anything
 
     def home(self) -> None:
         pass

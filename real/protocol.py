@@ -22,8 +22,9 @@ import numpy as np
 from graspall.imaging import depth_to_mm, mm_to_depth
 
 PROTOCOL_VERSION = 1
-REQUEST_TYPES = ("hello", "observe", "pick", "place", "home", "stop", "state", "heartbeat", "scene", "outcome")
-MOTION_TYPES = ("pick", "place", "home")  # run on the server's motion thread; the watchdog guards them
+REQUEST_TYPES = ("hello", "observe", "pick", "place", "set_down", "home", "stop", "state", "heartbeat", "scene",
+                 "outcome")
+MOTION_TYPES = ("pick", "place", "set_down", "home")  # run on the server's motion thread; the watchdog guards them
 MAX_HEADER_BYTES = 64 * 1024
 MAX_ARRAY_BYTES = 64 * 1024 * 1024  # a 4096 x 4096 RGB frame is 48 MiB
 MAX_ARRAYS = 8

@@ -38,7 +38,7 @@ from real.drivers import Driver, Unsupported, make_driver
 from real.keys import KeyFileError, server_keys
 from real.safety import Refused, Safety
 
-CORE_CAPABILITIES = ("hello", "observe", "pick", "place", "home", "stop", "state", "heartbeat")
+CORE_CAPABILITIES = ("hello", "observe", "pick", "place", "set_down", "home", "stop", "state", "heartbeat")
 POLL_MS = 20
 
 
@@ -344,6 +344,11 @@ class BridgeServer:
                 r = d.place(P.text(b, "basket"))
                 return {"released": r.released, "basket": r.basket, "reason": r.reason}, {}
             return place
+        if req.type == "set_down":
+            def set_down():
+                d.set_down()
+                return {}, {}
+            return set_down
         if req.type == "home":
             def home():
                 d.home()

@@ -39,6 +39,7 @@ class SimRobot(Robot):
         self._stopped = False
         self.timing = {"physics_s": 0.0, "render_s": 0.0, "planning_s": 0.0}
         self.last_lifted: int | None = None  # cloth body the last pick lifted (for the judge)
+        self._last_pick: tuple[np.ndarray, np.ndarray] | None = None  # its joints above and at the point (set_down)
         self.realtime = False  # pace motion to the wall clock, as the real arm moves (the sim twin's option)
         self.before_lowering: Callable[[], None] | None = None  # called over the tub (pictures, tests)
 
@@ -92,6 +93,7 @@ class SimRobot(Robot):
         if isinstance(plan, str):
             return PickResult(False, f"unreachable: {plan}")
         above, down, lift = plan
+        self._last_pick = (above, down)
         self._rail(s)
         path = self._move(above) + self._move(down)
         pinch = arm.close_gripper({g.body: (lambda g=g: g.vertices(self.tw.client), g.sample.mesh.faces)
@@ -135,6 +137,23 @@ class SimRobot(Robot):
         finally:
             self.tw.wake_all()
         return PlaceResult(True, basket)
+
+    def set_down(self) -> None:
+        """Lower the held cloth back to where the last pick took it, slowly, open, let it fall, rise above it."""
+        self._check_running()
+        arm, cfg = self.tw.arm, self.tw.cfg
+        if arm.pinch.empty or self._last_pick is None:
+            arm.open_gripper(self._step)
+            return
+        above, down = self._last_pick
+        try:
+            self._move(down, cfg.arm.lower_speed_scale)
+            released = arm.pinch.main_body()
+            arm.open_gripper(self._step)
+            self._timed_settle(cfg.settle_after_place_s, moving=released)
+        finally:
+            self.tw.wake_all()
+        self._move(above)
 
     def home(self) -> None:
         self._stopped = False

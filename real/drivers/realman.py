@@ -110,6 +110,7 @@ class RealmanDriver(Driver):
             camera = make_camera(camera_cfg)
         self.camera = camera
         self._stopped = threading.Event()
+        self._last_pick: dict[str, list[float]] | None = None  # its poses above and at the point (set_down)
         if cfg.tool_frame:
             self._ok(self.arm.rm_change_tool_frame(cfg.tool_frame), f"select tool frame '{cfg.tool_frame}'")
             self._use_tool_frame()
@@ -188,6 +189,7 @@ class RealmanDriver(Driver):
         c, a = self.cfg, self.arm
         fast, slow = self._speed(c.speed_percent), self._speed(c.approach_speed_percent)
         self._rail(s)
+        self._last_pick = {"above": poses["above"], "at": poses["at"]}
         self._run("open the gripper", a.rm_set_gripper_release, c.gripper_speed, True, self._gripper_timeout())
         self._run("move above the grasp point", a.rm_movej_p, poses["above"], fast, 0, 0, 1)
         self._run("descend", a.rm_movel, poses["at"], slow, 0, 0, 1)
@@ -216,6 +218,18 @@ class RealmanDriver(Driver):
         self._run("lower into the basket", self.arm.rm_movel, down, self._speed(c.approach_speed_percent), 0, 0, 1)
         self._run("release", self.arm.rm_set_gripper_release, c.gripper_speed, True, self._gripper_timeout())
         return PlaceResult(True, basket)
+
+    def set_down(self) -> None:
+        """Back down to the last pick's grasp pose at the approach speed, open, rise to its pose above the point:
+        the poses the pick reached, so nothing new is solved; the carriage has not moved since."""
+        self._check_running()
+        c = self.cfg
+        if self._last_pick is not None:
+            self._run("set the garments down", self.arm.rm_movel, self._last_pick["at"], self._speed(c.approach_speed_percent),
+                      0, 0, 1)
+        self._run("open the gripper", self.arm.rm_set_gripper_release, c.gripper_speed, True, self._gripper_timeout())
+        if self._last_pick is not None:
+            self._run("rise clear", self.arm.rm_movel, self._last_pick["above"], self._speed(c.speed_percent), 0, 0, 1)
 
     def home(self) -> None:
         self._stopped.clear()

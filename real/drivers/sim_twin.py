@@ -79,6 +79,9 @@ class SimTwinDriver(Driver):
     def place(self, basket: str) -> PlaceResult:
         return self.robot.place(basket)
 
+    def set_down(self) -> None:
+        self.robot.set_down()
+
     def home(self) -> None:
         self.robot.home()
 

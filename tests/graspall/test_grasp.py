@@ -60,6 +60,18 @@ def test_on_top_first_passes_over_a_garment_another_lies_on_and_not_one_lying_be
         validate_protocol(TrialProtocol(on_top_margin_m=0.1))
 
 
+def test_a_class_passed_over_is_still_kept_clear_of():
+    mask = np.zeros((60, 60), np.uint8)
+    depth = np.full((60, 60), 1.10, np.float32)
+    mask[10:50, 10:50], depth[10:50, 10:50] = 4, 1.09  # a skirt
+    mask[20:40, 30:50], depth[20:40, 30:50] = 7, 1.08  # a brief lying on it, up to the skirt's right edge
+    depth[20:40, 30:33] = 1.07  # the brief's highest cloth runs along its border with the skirt
+    g = depth_optimal(mask, depth, k=20, clearance_px=6, passed_over=frozenset({4}))
+    assert g.class_id == 7 and g.u >= 36, "the pick went for the brief but not where the jaw would sweep in the skirt"
+    assert geometric_centre(mask, depth, passed_over=frozenset({4})).class_id == 7
+    assert depth_optimal(mask, depth, k=20, passed_over=frozenset({4, 7})).class_id == 4, "all passed over: the largest"
+
+
 def test_end_share_keeps_the_pick_off_a_long_garments_ends_at_any_angle():
     mask = np.zeros((120, 120), np.uint8)
     rows, cols = np.mgrid[:120, :120]
@@ -156,6 +168,7 @@ def _table_robot(cloth: np.ndarray | None = None):
             return PickResult(held, "" if held else "nothing between the fingers")
         def place(self, basket):
             return PlaceResult(True, basket)
+        def set_down(self): pass
         def home(self): pass
         def stop(self): pass
     return TableRobot()
@@ -315,6 +328,7 @@ def test_the_loop_places_a_neighbour_the_pinch_took_in_the_neighbours_basket():
             self.placed.append(basket)
             self.holding = False
             return PlaceResult(True, basket)
+        def set_down(self): pass
         def home(self): pass
         def stop(self): pass
 
@@ -329,3 +343,60 @@ def test_the_loop_places_a_neighbour_the_pinch_took_in_the_neighbours_basket():
     cell = Cell()
     [a] = GraspLoop(cell, Seg(), cell.baskets, TrialProtocol(clearance_m=0.0, lift_look_share=0.0), 1).run()
     assert a.renamed_from is None and cell.placed == ["b"] and cell.frames == 1  # off: no second look
+
+
+def test_a_pick_that_brings_up_two_garments_sets_them_down_and_picks_the_other():
+    from graspall.hal import Observation, PickResult, PlaceResult, Robot
+    from graspall.loop import GraspLoop
+    before, depth_before = _two_garments()
+    depth_before[5:35, 5:28] = 1.46  # the left garment (class 2) is the higher: depth-optimal picks it first
+    both, depth_both = before.copy(), depth_before.copy()
+    both[:], depth_both[:] = 0, 1.5  # the first pick lifts both garments off the table ...
+    both[10:20, 10:30], depth_both[10:20, 10:30] = 2, 1.3  # ... the one pinched ...
+    both[20:28, 10:30], depth_both[20:28, 10:30] = 5, 1.3  # ... and the one that lay against it
+    alone, depth_alone = before.copy(), depth_before.copy()
+    alone[5:35, 32:55], depth_alone[5:35, 32:55] = 0, 1.5
+    alone[15:25, 38:48], depth_alone[15:25, 38:48] = 5, 1.3  # the second pick lifts class 5 alone
+
+    class Cell(Robot):
+        """A camera above two garments; the first pick brings up both, the pick after a set-down one."""
+        def __init__(self):
+            self.holding, self.picks, self.set_downs, self.placed = False, [], 0, []
+        baskets = property(lambda self: ["a", "b", "c", "d", "e"])
+        def observe(self):
+            K = np.array([[100.0, 0, 29.5], [0, 100.0, 19.5], [0, 0, 1]])
+            depth = depth_before if not self.holding else depth_both if len(self.picks) == 1 else depth_alone
+            return Observation(np.zeros((40, 60, 3), np.uint8), depth, K, np.eye(4), 0.0)
+        def pick(self, point_base, approach_height_m=0.12):
+            self.holding = True
+            self.picks.append(np.array(point_base))
+            return PickResult(True, "")
+        def place(self, basket):
+            self.placed.append(basket)
+            self.holding = False
+            return PlaceResult(True, basket)
+        def set_down(self):
+            self.set_downs += 1
+            self.holding = False
+        def home(self): pass
+        def stop(self): pass
+
+    class Seg:
+        def segment(self, obs, window=None, turns=1):
+            return {id(depth_before): before, id(depth_both): both, id(depth_alone): alone}[id(obs.depth)]
+
+    cell = Cell()
+    [a] = GraspLoop(cell, Seg(), cell.baskets, TrialProtocol(clearance_m=0.0, set_down_share=0.2), 1).run()
+    assert cell.set_downs == 1 and len(cell.picks) == 2 and cell.placed == ["e"]
+    assert a.set_down_from == "b" and a.set_down_seen["e"] > 0.2 * sum(a.set_down_seen.values())
+    assert a.basket == "e" and a.pixel[0] >= 32 and a.placed and "set_down" in a.seconds
+    cell = Cell()
+    [a] = GraspLoop(cell, Seg(), cell.baskets, TrialProtocol(clearance_m=0.0), 1).run()  # off: the pair goes together
+    assert cell.set_downs == 0 and len(cell.picks) == 1 and cell.placed == ["b"] and a.set_down_from is None
+
+
+def test_set_down_needs_the_look_after_the_lift():
+    with pytest.raises(ConfigError, match="set_down_share"):
+        validate_protocol(TrialProtocol(set_down_share=0.2, lift_look_share=0.0))
+    with pytest.raises(ConfigError, match="set_down_share"):
+        validate_protocol(TrialProtocol(set_down_share=0.6))

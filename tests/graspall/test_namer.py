@@ -117,6 +117,7 @@ def test_the_loop_places_by_the_namers_call_and_tells_it_the_protocols_turns():
             return PickResult(True, "")
         def place(self, basket):
             return PlaceResult(True, basket)
+        def set_down(self): pass
         def home(self): pass
         def stop(self): pass
 

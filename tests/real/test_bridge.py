@@ -138,6 +138,25 @@ def test_a_pick_outside_the_workspace_is_refused_and_the_arm_stays_still(twin):
     assert "refused" in (twin.folder / "server.log").read_text()
 
 
+def test_set_down_is_a_motion_served_over_the_bridge_and_refused_after_a_stop(twin):
+    # What a set-down does to held cloth is tested on the simulated arm (tests/sim/test_cell.py) and the
+    # Realman driver (tests/real/test_realman.py); here: the request reaches the driver as a motion.
+    c = twin.client()
+    try:
+        robot = BridgeRobot(c)
+        robot.next_scene()
+        assert "set_down" in robot.capabilities
+        robot.set_down()  # holding nothing: the fingers only open
+        assert not robot.state()["holding"]
+        robot.stop()
+        with pytest.raises(StoppedError):
+            robot.set_down()
+        robot.home()  # home clears the stop
+        robot.set_down()
+    finally:
+        c.close()
+
+
 def test_stop_preempts_a_motion(paced_twin):
     a, b = paced_twin.client(), paced_twin.client()
     try:

@@ -88,6 +88,9 @@ class RecordingDriver(Driver):
         self.moves.append(("place", basket))
         return PlaceResult(False, basket, "no arm")
 
+    def set_down(self):
+        self.moves.append(("set_down",))
+
     def home(self):
         self.moves.append(("home",))
 

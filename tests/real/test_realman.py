@@ -137,6 +137,18 @@ def test_a_placement_carries_over_the_tub_and_lowers_the_garment_before_opening(
     assert down[:3] == pytest.approx([-0.3, -0.1, -0.3 + 0.1]) and calls[2][2] == 5  # lowered slowly, then opened
 
 
+def test_set_down_lowers_the_garments_back_to_the_grasp_pose_opens_and_rises_to_the_pose_above(extrinsics):
+    arm = RecordingArm()
+    d = make(extrinsics, arm, speed_percent=20, approach_speed_percent=5)
+    assert d.pick(np.array([0.35, 0.0, 0.05]), APPROACH).holding
+    n = len(arm.calls)
+    d.set_down()
+    calls = arm.calls[n:]
+    assert [c[0] for c in calls] == ["movel", "release", "movel"]
+    assert calls[0][1][:3] == pytest.approx([0.35, 0.0, 0.04]) and calls[0][2] == 5  # where it pinched, slowly
+    assert calls[2][1][:3] == pytest.approx([0.35, 0.0, 0.17]) and calls[2][2] == 20  # clear above the point
+
+
 def test_with_a_rail_the_carriage_rides_to_the_point_and_the_arm_reaches_relative_to_it(extrinsics):
     arm = RecordingArm()
     rail = {"travel_m": [-1.0, 1.0], "units_per_m": 1000.0, "speed_percent": 15}

@@ -76,16 +76,20 @@ def test_a_pinch_on_a_garment_lying_on_another_lifts_only_the_upper_one(stacked)
     assert np.median(rose) < 0.02, "the garment underneath stayed where it lay"
 
 
-def test_a_garment_lying_on_the_one_carried_away_is_reported_where_it_ends_up(stacked):
-    # The pinch takes the trousers where the top lying on them does not cover them.
-    t, robot, lower, upper, lo_v, up_v = stacked
+def _bare_point_of_the_lower(robot, lo_v: np.ndarray, up_v: np.ndarray) -> np.ndarray:
+    """A served point of the lower garment that the upper one does not cover, as near the upper one as there is."""
     ws_lo, ws_hi = robot.workspace
     bare = np.array([np.linalg.norm(up_v[:, :2] - p[:2], axis=1).min() > 0.05 for p in lo_v])
     served = np.all((lo_v >= ws_lo) & (lo_v <= ws_hi), axis=1)
     candidates = np.nonzero(bare & served)[0]
     assert candidates.size, "no bare part of the trousers to pinch"
-    point = lo_v[candidates[np.argmin(np.linalg.norm(lo_v[candidates, :2] - up_v[:, :2].mean(0), axis=1))]]
-    assert robot.pick(point, APPROACH).holding and robot.last_lifted == lower.body
+    return lo_v[candidates[np.argmin(np.linalg.norm(lo_v[candidates, :2] - up_v[:, :2].mean(0), axis=1))]]
+
+
+def test_a_garment_lying_on_the_one_carried_away_is_reported_where_it_ends_up(stacked):
+    # The pinch takes the trousers where the top lying on them does not cover them.
+    t, robot, lower, upper, lo_v, up_v = stacked
+    assert robot.pick(_bare_point_of_the_lower(robot, lo_v, up_v), APPROACH).holding and robot.last_lifted == lower.body
     assert robot.place("trousers").released
     outcome = t.judge(robot.last_lifted, "trousers")
     v = upper.vertices(t.client)
@@ -97,6 +101,19 @@ def test_a_garment_lying_on_the_one_carried_away_is_reported_where_it_ends_up(st
     assert carried["basket"] == (where if share[where] > 0 else None)
     assert carried["inside"] == pytest.approx(share[where], abs=1e-3)
     assert t.judge(robot.last_lifted, "trousers").carried == (), "each garment carried along is reported once"
+
+
+def test_two_garments_set_down_lie_on_the_furniture_again(stacked):
+    t, robot, lower, upper, lo_v, up_v = stacked
+    z_upper = upper.vertices(t.client)[:, 2].copy()
+    assert robot.pick(_bare_point_of_the_lower(robot, lo_v, up_v), APPROACH).holding
+    assert (upper.vertices(t.client)[:, 2] - z_upper > 0.03).mean() > 0.2, "the top does not come up with the trousers"
+    robot.set_down()
+    robot.home()
+    assert t.arm.pinch.empty
+    for g in (lower, upper):
+        assert lies_on_furniture(t.state.layout, g.vertices(t.client)), f"the {g.category} is not back on the sofa"
+    assert t.judge(None, None).carried == ()
 
 
 @pytest.mark.parametrize("category,seed", [("sock", 1), ("trousers", 3)])
