@@ -158,18 +158,7 @@ class GraspLoop:
         """
         a, votes = self._pick(index)
         if votes is not None and self._two_garments_up(votes):
-            t0 = time.perf_counter()
-            self.robot.set_down()
-            self.robot.home()  # out of the camera's view before the next look
-            first, set_down_s = a, time.perf_counter() - t0
-            retry, _ = self._pick(index, going_for=self._came_along(votes, first))
-            seconds = {k: first.seconds.get(k, 0.0) + retry.seconds.get(k, 0.0) for k in {**first.seconds, **retry.seconds}}
-            a = retry
-            if retry.point_base is None:  # nothing left to pick (the pair fell out of reach): the attempt failed
-                a = first
-                a.holding, a.reason = False, f"set two garments down, then: {retry.reason}"
-            a.luminance, a.set_down_from, a.set_down_seen = first.luminance, first.basket, first.lifted_seen
-            a.seconds = {**seconds, "set_down": set_down_s}
+            a = self._set_down_and_pick_again(index, a, votes)
         if a.holding:
             t2 = time.perf_counter()
             place = self.robot.place(a.basket)
@@ -188,6 +177,23 @@ class GraspLoop:
         if pr.set_down_share == 0 or total < pr.lift_look_min_px:
             return False
         return bool(np.sort(votes)[-2] >= pr.set_down_share * total) if len(votes) > 1 else False
+
+    def _set_down_and_pick_again(self, index: int, first: Attempt, votes: np.ndarray) -> Attempt:
+        """Set the pair ``first`` holds down, and pick the one that came along (``votes``: the lifted cloth's);
+        the second pick's attempt, or ``first`` failed where nothing was left to pick."""
+        t0 = time.perf_counter()
+        self.robot.set_down()
+        self.robot.home()  # out of the camera's view before the next look
+        set_down_s = time.perf_counter() - t0
+        retry, _ = self._pick(index, going_for=self._came_along(votes, first))
+        seconds = {k: first.seconds.get(k, 0.0) + retry.seconds.get(k, 0.0) for k in {**first.seconds, **retry.seconds}}
+        a = retry
+        if retry.point_base is None:  # nothing left to pick (the pair fell out of reach): the attempt failed
+            a = first
+            a.holding, a.reason = False, f"set two garments down, then: {retry.reason}"
+        a.luminance, a.set_down_from, a.set_down_seen = first.luminance, first.basket, first.lifted_seen
+        a.seconds = {**seconds, "set_down": set_down_s}
+        return a
 
     def _came_along(self, votes: np.ndarray, first: Attempt) -> int:
         """The class of the lifted cloth's votes, other than the one the pick planned, with the most pixels."""
