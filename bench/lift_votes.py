@@ -22,13 +22,8 @@ import sys
 from pathlib import Path
 
 from bench.report import named_path, report
+from graspall.grasp import second_class_share
 from graspall.trials import missorted
-
-
-def second_share(seen: dict[str, int]) -> float:
-    """The second-largest class's share of the lifted cloth's pixels (0 where one class or none)."""
-    counts = sorted(seen.values(), reverse=True)
-    return counts[1] / sum(counts) if len(counts) > 1 else 0.0
 
 
 def kind_of(row: dict) -> str:
@@ -44,7 +39,7 @@ def sweep(rows: list[dict], shares: list[float]) -> dict:
     out = {"attempts": len(rows), "looked": len(looked), **{k: kinds.count(k) for k in ("missorting", "harmless", "clean")},
            "flagged": {}}
     for s in shares:
-        hit = [k for x, k in zip(looked, kinds) if second_share(x["lifted_seen"]) >= s]
+        hit = [k for x, k in zip(looked, kinds) if second_class_share(x["lifted_seen"].values()) >= s]
         out["flagged"][f"{s:g}"] = {k: hit.count(k) for k in ("missorting", "harmless", "clean")}
     return out
 

@@ -19,7 +19,7 @@ protocol:                # graspall/protocol.py: the same object run_real.py and
   lift_look_share: 0.85  # look again after the lift; this share of the lifted cloth naming another class renames the basket (0: off)
   lift_look_rise_m: 0.03 # cloth this much nearer the camera than the scene lay counts as lifted
   lift_look_min_px: 20   # pixels of lifted cloth the renaming needs
-  set_down_share: 0.0    # > 0: a second class of this share of the lifted cloth means two garments came up: set them down, pick again passing over the first's class
+  set_down_share: 0.0    # > 0: a second class of this share of the lifted cloth means two garments came up: set them down, pick the one that came along
 seed: 10000
 settle_after_place_s: 0.6
 rest:                    # while a garment moves, resting ones clear of it leave the simulation (docs/pybullet_cloth.md)

@@ -306,6 +306,14 @@ def renamed_by_lift(votes: np.ndarray, planned: int, share: float, min_px: int) 
     return c if c != planned and votes[c] >= share * total else None
 
 
+def second_class_share(counts) -> float:
+    """The second-largest count's share of all (0 where fewer than two classes count): how much of the
+    lifted cloth (``lifted_votes``, or its per-class dict's values) is a second garment."""
+    c = np.sort(np.asarray(list(counts), dtype=np.float64))
+    total = c.sum()
+    return float(c[-2] / total) if len(c) > 1 and total > 0 else 0.0
+
+
 def deproject(u: float, v: float, depth_m: float, intrinsics: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
     """(3,) base-frame point of pixel (u, v) at metric depth ``depth_m`` (z along the optical axis)."""
     if not depth_m > 0:

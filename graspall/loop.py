@@ -12,7 +12,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from graspall.grasp import GraspPixel, Window, deproject, lifted_votes, plan_grasp, renamed_by_lift
+from graspall.grasp import GraspPixel, Window, deproject, lifted_votes, plan_grasp, renamed_by_lift, second_class_share
 from graspall.hal import Observation, Robot
 from graspall.imaging import luminance
 from graspall.protocol import TrialProtocol, validate_protocol
@@ -173,10 +173,9 @@ class GraspLoop:
     def _two_garments_up(self, votes: np.ndarray) -> bool:
         """Does the lifted cloth show a second class of at least ``protocol.set_down_share`` of it?"""
         pr = self.protocol
-        total = int(votes.sum())
-        if pr.set_down_share == 0 or total < pr.lift_look_min_px:
+        if pr.set_down_share == 0 or int(votes.sum()) < pr.lift_look_min_px:
             return False
-        return bool(np.sort(votes)[-2] >= pr.set_down_share * total) if len(votes) > 1 else False
+        return second_class_share(votes) >= pr.set_down_share
 
     def _set_down_and_pick_again(self, index: int, first: Attempt, votes: np.ndarray) -> Attempt:
         """Set the pair ``first`` holds down, and pick the one that came along (``votes``: the lifted cloth's);

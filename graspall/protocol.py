@@ -55,7 +55,7 @@ class TrialProtocol:
     lift_look_min_px: int = 20
     # Two garments up (ours): where the look after the lift sees a second class of at least this share of the
     # lifted cloth (cloth lying on the pinched garment comes up with it), the robot sets what it holds down where
-    # it lay and the attempt picks once more, passing over the class it held while another is in view.
+    # it lay and the attempt picks once more, going for the garment that came along (the others passed over).
     # 0 = off (the pair is placed together, by the held garment's class).
     set_down_share: float = 0.0
 

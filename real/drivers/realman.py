@@ -189,7 +189,6 @@ class RealmanDriver(Driver):
         c, a = self.cfg, self.arm
         fast, slow = self._speed(c.speed_percent), self._speed(c.approach_speed_percent)
         self._rail(s)
-        self._last_pick = {"above": poses["above"], "at": poses["at"]}
         self._run("open the gripper", a.rm_set_gripper_release, c.gripper_speed, True, self._gripper_timeout())
         self._run("move above the grasp point", a.rm_movej_p, poses["above"], fast, 0, 0, 1)
         self._run("descend", a.rm_movel, poses["at"], slow, 0, 0, 1)
@@ -197,6 +196,7 @@ class RealmanDriver(Driver):
                   self._gripper_timeout())
         self._run("lift", a.rm_movel, poses["lift"], fast, 0, 0, 1)
         holding = self._gripper_mode() == GRIPPER_STOPPED_ON_OBJECT
+        self._last_pick = {"above": poses["above"], "at": poses["at"]} if holding else None  # what set_down returns to
         return PickResult(holding, "" if holding else "nothing between the fingers", path)
 
     def place(self, basket: str) -> PlaceResult:
@@ -217,6 +217,7 @@ class RealmanDriver(Driver):
         self._run(f"carry over the {basket} basket", self.arm.rm_movej_p, over, self._speed(c.speed_percent), 0, 0, 1)
         self._run("lower into the basket", self.arm.rm_movel, down, self._speed(c.approach_speed_percent), 0, 0, 1)
         self._run("release", self.arm.rm_set_gripper_release, c.gripper_speed, True, self._gripper_timeout())
+        self._last_pick = None  # nothing held: a set-down now only opens
         return PlaceResult(True, basket)
 
     def set_down(self) -> None:

@@ -5,7 +5,8 @@ import json
 
 import pytest
 
-from bench.lift_votes import main, second_share
+from bench.lift_votes import main
+from graspall.grasp import second_class_share
 
 
 def _record(folder, name, seen, carried, **extra):
@@ -26,7 +27,7 @@ def test_attempts_are_flagged_by_the_second_class_share_and_counted_by_what_they
     assert run["flagged"]["0.05"] == {"missorting": 1, "harmless": 0, "clean": 1}
     assert run["flagged"]["0.2"] == {"missorting": 1, "harmless": 0, "clean": 0}
     assert json.loads((tmp_path / "out.json").read_text())["runs"]["run"]["flagged"] == run["flagged"]
-    assert second_share({"a": 3}) == 0.0 and second_share({"a": 3, "b": 1}) == 0.25
+    assert second_class_share({"a": 3}.values()) == 0.0 and second_class_share({"a": 3, "b": 1}.values()) == 0.25
 
 
 def test_a_run_that_set_garments_down_is_refused(tmp_path):
