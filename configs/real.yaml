@@ -65,6 +65,7 @@ protocol:                        # a real cell's trial protocol (graspall/protoc
   clearance_m: 0.04
   end_share: 0.0
   on_top_margin_m: 0.0
+  on_top_enclosed_share: 0.0
   decision_radius_m: 0.06
   closer_look_m: 0.0
   segmentation_turns: 8

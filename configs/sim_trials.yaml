@@ -13,6 +13,7 @@ protocol:                # graspall/protocol.py: the same object run_real.py and
   clearance_m: 0.04      # depth-optimal candidates this far from other garments (0 = the paper's search)
   end_share: 0.0         # > 0: and off this share of the region's length at each end (off: no gain measured)
   on_top_margin_m: 0.0   # > 0: pass over a garment another lies on (nearer by this at their border) while one nothing lies on is seen
+  on_top_enclosed_share: 0.0  # > 0: pass over a garment that rings another's outline on this share of it (the other lies on it)
   decision_radius_m: 0.06 # the basket: majority class of the grasped garment within this radius of the point
   closer_look_m: 0.0     # > 0: vote on a second segmentation of a window this wide around the point (off: measured worse)
   segmentation_turns: 8  # a learned segmenter averages over this many right-angle turns and mirrors of the frame

@@ -38,11 +38,14 @@ class GraspPixel:
 
 
 def _largest_class(mask: np.ndarray, depth: np.ndarray, on_top_margin_m: float = 0.0,
-                   passed_over: frozenset[int] = frozenset()) -> tuple[int, np.ndarray]:
-    """The class with the most pixels of valid depth; with ``on_top_margin_m`` > 0, passing over the classes
-    another garment lies on (``covered_classes``), and over ``passed_over``, while any other is there."""
+                   passed_over: frozenset[int] = frozenset(), on_top_enclosed_share: float = 0.0) -> tuple[int, np.ndarray]:
+    """The class with the most pixels of valid depth; with ``on_top_margin_m`` > 0 or ``on_top_enclosed_share``
+    > 0, passing over the classes another garment lies on (``covered_classes``, ``enclosing_classes``), and over
+    ``passed_over``, while any other is there."""
     valid = depth > 0
     avoid = set(passed_over) | (covered_classes(mask, depth, on_top_margin_m) if on_top_margin_m > 0 else set())
+    if on_top_enclosed_share > 0:
+        avoid |= enclosing_classes(mask, on_top_enclosed_share)
     counts = np.bincount(mask[valid & (mask > 0) & (mask != 255)].ravel(), minlength=1)
     counts[0] = 0
     if counts.max() == 0:
@@ -75,6 +78,27 @@ def covered_classes(mask: np.ndarray, depth: np.ndarray, margin_m: float) -> set
             if a != b and a_side.any() and b_side.any() and np.median(depth[a_side]) - np.median(depth[b_side]) > margin_m:
                 covered.add(a)
     return covered
+
+
+ENCLOSED_MIN_PX = 20  # a class seen on fewer pixels is not taken as a garment lying on another
+
+
+def enclosing_classes(mask: np.ndarray, share: float) -> set[int]:
+    """The garment classes another garment lies on, seen as outlines: the other class's visible region (of at
+    least ``ENCLOSED_MIN_PX`` pixels) is ringed by this class for at least ``share`` of the pixels just outside
+    it. A sock lying on a skirt shows as an island in the skirt; a garment lying under another's edge borders
+    it on one side only, and one beside it borders the furniture on most of its outline.
+    """
+    classes = [int(c) for c in np.unique(mask) if 0 < c < 255]
+    kernel = np.ones((3, 3), np.uint8)
+    enclosing = set()
+    for inner in classes:
+        region = mask == inner
+        if region.sum() < ENCLOSED_MIN_PX:
+            continue
+        around = mask[cv2.dilate(region.astype(np.uint8), kernel).astype(bool) & ~region]
+        enclosing |= {c for c in classes if c != inner and around.size and (around == c).mean() >= share}
+    return enclosing
 
 
 def _rect_centre(region: np.ndarray) -> tuple[float, float]:
@@ -121,7 +145,7 @@ def clear_of_ends(region: np.ndarray, end_share: float) -> np.ndarray:
 
 def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0,
                   end_share: float = 0.0, on_top_margin_m: float = 0.0,
-                  passed_over: frozenset[int] = frozenset()) -> GraspPixel:
+                  passed_over: frozenset[int] = frozenset(), on_top_enclosed_share: float = 0.0) -> GraspPixel:
     """The paper's depth-optimal grasp pixel; ``k`` is the number of nearest-to-camera candidates.
 
     ``clearance_px`` (ours; 0 = the paper's search) keeps the candidates that far from other
@@ -130,7 +154,8 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
     ``end_share`` (ours; 0 = the paper's search) keeps them off that share of the class region's
     length at each end (``clear_of_ends``). ``on_top_margin_m`` > 0 (ours; 0 = the paper's largest class) passes
     over a class another garment lies on (``covered_classes``) while one that nothing lies on is there;
-    ``passed_over`` classes are passed over while another is there (still kept clear of).
+    ``on_top_enclosed_share`` > 0 (ours) does the same for a class that rings another's outline
+    (``enclosing_classes``); ``passed_over`` classes are passed over while another is there (still kept clear of).
     """
     if k < 1:
         raise ValueError(f"k must be a positive count of candidate pixels, got {k}")
@@ -138,7 +163,7 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
         raise ValueError(f"end_share must be in [0, 0.5) of the region's length, got {end_share}")
     if mask.shape != depth.shape:
         raise ValueError(f"mask {mask.shape} and depth {depth.shape} differ in shape")
-    c, region = _largest_class(mask, depth, on_top_margin_m, passed_over)
+    c, region = _largest_class(mask, depth, on_top_margin_m, passed_over, on_top_enclosed_share)
     centre = _rect_centre(region)
     v, u = np.nonzero(clear_of_other_garments(mask, clear_of_ends(region, end_share), c, clearance_px))
     d = depth[v, u]
@@ -148,16 +173,17 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
 
 
 def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray | None = None,
-                     on_top_margin_m: float = 0.0, passed_over: frozenset[int] = frozenset()) -> GraspPixel:
+                     on_top_margin_m: float = 0.0, passed_over: frozenset[int] = frozenset(),
+                     on_top_enclosed_share: float = 0.0) -> GraspPixel:
     """The baseline: the centre of the largest class's minimum-area rectangle, on the garment or not.
 
     ``excluded`` (H, W bool) are pixels the grasp may not be put on (where an earlier pick of the
     scene failed). A centre off the garment stays where it is, as the paper's baseline has it, but
     once a pick there has failed the same centre would come back unchanged (its bare pixels are
     nobody's to remove), so an excluded centre gives way to the region's pixel nearest to it.
-    ``on_top_margin_m`` and ``passed_over`` as in ``depth_optimal``.
+    ``on_top_margin_m``, ``passed_over`` and ``on_top_enclosed_share`` as in ``depth_optimal``.
     """
-    c, region = _largest_class(mask, depth, on_top_margin_m, passed_over)
+    c, region = _largest_class(mask, depth, on_top_margin_m, passed_over, on_top_enclosed_share)
     centre = _rect_centre(region)
     h, w = mask.shape
     u, v = int(np.clip(round(centre[0]), 0, w - 1)), int(np.clip(round(centre[1]), 0, h - 1))
@@ -172,13 +198,13 @@ def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray |
 
 def choose(strategy: str, mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0,
            excluded: np.ndarray | None = None, end_share: float = 0.0, on_top_margin_m: float = 0.0,
-           passed_over: frozenset[int] = frozenset()) -> GraspPixel:
+           passed_over: frozenset[int] = frozenset(), on_top_enclosed_share: float = 0.0) -> GraspPixel:
     """The strategy's grasp pixel in ``mask``; ``excluded`` pixels (failed picks' surroundings) are never
     chosen (depth-optimal searches only garment pixels, and the caller has cleared those from ``mask``)."""
     if strategy == "depth-optimal":
-        return depth_optimal(mask, depth, k, clearance_px, end_share, on_top_margin_m, passed_over)
+        return depth_optimal(mask, depth, k, clearance_px, end_share, on_top_margin_m, passed_over, on_top_enclosed_share)
     if strategy == "centre":
-        return geometric_centre(mask, depth, excluded, on_top_margin_m, passed_over)
+        return geometric_centre(mask, depth, excluded, on_top_margin_m, passed_over, on_top_enclosed_share)
     raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")
 
 
@@ -233,7 +259,8 @@ def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: fl
                look: Callable[[Window], np.ndarray] | None = None,
                name: Callable[[np.ndarray, int, int], int | None] | None = None,
                excluded: np.ndarray | None = None, end_share: float = 0.0,
-               on_top_margin_m: float = 0.0, passed_over: frozenset[int] = frozenset()) -> GraspPixel | None:
+               on_top_margin_m: float = 0.0, passed_over: frozenset[int] = frozenset(),
+               on_top_enclosed_share: float = 0.0) -> GraspPixel | None:
     """The grasp pixel searched in ``searched`` and the basket class of the garment under it; None if none.
 
     ``seen`` is the whole frame's segmentation (the grasped garment may run past the searched
@@ -246,12 +273,14 @@ def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: fl
     class stays the searched region's. ``excluded`` (H, W bool) are pixels no grasp may go to (where a
     pick of this scene failed), cleared from ``searched`` by the caller; ``end_share`` keeps depth-optimal
     candidates off the ends of the region's length (``clear_of_ends``), ``on_top_margin_m`` passes over a
-    class another garment lies on (``covered_classes``), ``passed_over`` over the classes given.
+    class another garment lies on (``covered_classes``), ``on_top_enclosed_share`` one that rings another
+    (``enclosing_classes``), ``passed_over`` over the classes given.
     """
     garment = (searched > 0) & (searched != 255) & (depth > 0)
     clearance_px = clearance_m * fx / float(np.median(depth[garment])) if garment.any() and clearance_m > 0 else 0.0
     try:
-        g = choose(strategy, searched, depth, k, clearance_px, excluded, end_share, on_top_margin_m, passed_over)
+        g = choose(strategy, searched, depth, k, clearance_px, excluded, end_share, on_top_margin_m, passed_over,
+                   on_top_enclosed_share)
     except NoGraspError:
         return None
     if name is not None:

@@ -129,7 +129,8 @@ class GraspLoop:
                 return self.namer.name(obs, whole, u, v, pr.segmentation_turns)
         g = plan_grasp(seen, mask, obs.depth, float(obs.intrinsics[0, 0]), pr.strategy, pr.k, pr.clearance_m,
                        pr.decision_radius_m, pr.closer_look_m, look, name, excluded, pr.end_share, pr.on_top_margin_m,
-                       frozenset(range(1, len(self.class_names) + 1)) - {going_for} if going_for else frozenset())
+                       frozenset(range(1, len(self.class_names) + 1)) - {going_for} if going_for else frozenset(),
+                       pr.on_top_enclosed_share)
         if g is not None and going_for and g.region_class_id == going_for:
             g = replace(g, class_id=going_for)
         return seen, mask, g

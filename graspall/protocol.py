@@ -36,6 +36,10 @@ class TrialProtocol:
     # another garment lies on (along their shared border the other is nearer the camera by more than this),
     # while one that nothing lies on is in view: lifting the one underneath carries the other along.
     on_top_margin_m: float = 0.0
+    # The garment on top first, by outline (ours; 0 = off): both strategies pass over a class that rings
+    # another class's visible outline on at least this share of the pixels around it (a sock lying on a skirt
+    # shows as an island in it), while one that rings nothing is in view.
+    on_top_enclosed_share: float = 0.0
     # The basket: the majority class of the garment under the grasp pixel, over its pixels within this
     # radius of it (ours; the paper takes the largest class in the frame). 0 = the whole connected region.
     decision_radius_m: float = 0.06
@@ -79,6 +83,8 @@ def validate_protocol(p: TrialProtocol, where: str = "protocol") -> TrialProtoco
             f"must be in [0, 0.4] of the region's length at each end (0 = the paper's search), got {p.end_share}")
     require(0 <= p.on_top_margin_m <= 0.05, f"{where}.on_top_margin_m",
             f"must be in [0, 0.05] m (0 = the paper's largest class), got {p.on_top_margin_m}")
+    require(p.on_top_enclosed_share == 0 or 0.5 <= p.on_top_enclosed_share <= 1.0, f"{where}.on_top_enclosed_share",
+            f"must be 0 (off) or in [0.5, 1] (most of the outline around the garment on top), got {p.on_top_enclosed_share}")
     require(0 <= p.decision_radius_m <= 1.0, f"{where}.decision_radius_m",
             f"must be in [0, 1] m (0 = the whole garment region), got {p.decision_radius_m}")
     require(p.closer_look_m == 0 or 0.1 <= p.closer_look_m <= 3.0, f"{where}.closer_look_m",

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from graspall.config import ConfigError
-from graspall.grasp import (NoGraspError, choose, clear_of_ends, covered_classes, deproject, depth_optimal, geometric_centre,
-                            instance_class, look_window, plan_grasp)
+from graspall.grasp import (NoGraspError, choose, clear_of_ends, covered_classes, deproject, depth_optimal, enclosing_classes,
+                            geometric_centre, instance_class, look_window, plan_grasp)
 from graspall.protocol import TrialProtocol, validate_protocol
 
 
@@ -58,6 +58,33 @@ def test_on_top_first_passes_over_a_garment_another_lies_on_and_not_one_lying_be
     assert depth_optimal(mask, depth, k=20, on_top_margin_m=0.005).class_id == 7
     with pytest.raises(ConfigError, match="protocol.on_top_margin_m"):
         validate_protocol(TrialProtocol(on_top_margin_m=0.1))
+
+
+def test_by_outline_a_garment_ringed_by_another_is_picked_first_and_one_at_its_edge_or_beside_it_is_not():
+    depth = np.full((60, 60), 1.09, np.float32)  # as high everywhere: the outline alone decides
+    mask = np.zeros((60, 60), np.uint8)
+    mask[10:50, 10:50] = 4  # a skirt
+    mask[25:35, 25:35] = 7  # a sock lying on it: an island in the skirt
+    assert enclosing_classes(mask, 0.6) == {4}
+    assert depth_optimal(mask, depth, k=20).class_id == 4, "off: the paper's largest class"
+    for strategy in ("depth-optimal", "centre"):
+        assert choose(strategy, mask, depth, 20, on_top_enclosed_share=0.6).class_id == 7, strategy
+    edge = np.zeros((60, 60), np.uint8)
+    edge[10:50, 10:40] = 4
+    edge[25:35, 35:50] = 7  # a sock under the skirt's edge (or on it), most of its outline on the seat
+    assert enclosing_classes(edge, 0.6) == set() and depth_optimal(edge, depth, k=20, on_top_enclosed_share=0.6).class_id == 4
+    beside = np.zeros((60, 60), np.uint8)
+    beside[10:50, 5:30], beside[10:50, 30:55] = 4, 7
+    assert enclosing_classes(beside, 0.6) == set()
+    speck = mask.copy()
+    speck[speck == 7] = 4
+    speck[30:34, 30:34] = 7  # 16 pixels: a speck of another class in the skirt is not a garment lying on it
+    assert enclosing_classes(speck, 0.6) == set()
+    mask[mask == 7] = 4  # nothing ringed left in view
+    assert depth_optimal(mask, depth, k=20, on_top_enclosed_share=0.6).class_id == 4
+    for bad in (0.3, 1.2):
+        with pytest.raises(ConfigError, match="protocol.on_top_enclosed_share"):
+            validate_protocol(TrialProtocol(on_top_enclosed_share=bad))
 
 
 def test_a_class_passed_over_is_still_kept_clear_of():
