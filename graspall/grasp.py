@@ -38,14 +38,11 @@ class GraspPixel:
 
 
 def _largest_class(mask: np.ndarray, depth: np.ndarray, on_top_margin_m: float = 0.0,
-                   passed_over: frozenset[int] = frozenset(), on_top_enclosed_share: float = 0.0) -> tuple[int, np.ndarray]:
-    """The class with the most pixels of valid depth; with ``on_top_margin_m`` > 0 or ``on_top_enclosed_share``
-    > 0, passing over the classes another garment lies on (``covered_classes``, ``enclosing_classes``), and over
-    ``passed_over``, while any other is there."""
+                   passed_over: frozenset[int] = frozenset()) -> tuple[int, np.ndarray]:
+    """The class with the most pixels of valid depth; with ``on_top_margin_m`` > 0, passing over the classes
+    another garment lies on (``covered_classes``), and over ``passed_over``, while any other is there."""
     valid = depth > 0
     avoid = set(passed_over) | (covered_classes(mask, depth, on_top_margin_m) if on_top_margin_m > 0 else set())
-    if on_top_enclosed_share > 0:
-        avoid |= enclosing_classes(mask, on_top_enclosed_share)
     counts = np.bincount(mask[valid & (mask > 0) & (mask != 255)].ravel(), minlength=1)
     counts[0] = 0
     if counts.max() == 0:
@@ -89,15 +86,15 @@ def enclosing_classes(mask: np.ndarray, share: float) -> set[int]:
     it. A sock lying on a skirt shows as an island in the skirt; a garment lying under another's edge borders
     it on one side only, and one beside it borders the furniture on most of its outline.
     """
-    classes = [int(c) for c in np.unique(mask) if 0 < c < 255]
     kernel = np.ones((3, 3), np.uint8)
     enclosing = set()
-    for inner in classes:
+    for inner in (int(c) for c in np.unique(mask) if 0 < c < 255):
         region = mask == inner
         if region.sum() < ENCLOSED_MIN_PX:
             continue
-        around = mask[cv2.dilate(region.astype(np.uint8), kernel).astype(bool) & ~region]
-        enclosing |= {c for c in classes if c != inner and around.size and (around == c).mean() >= share}
+        around = np.bincount(mask[cv2.dilate(region.astype(np.uint8), kernel).astype(bool) & ~region], minlength=256)
+        if around.sum():
+            enclosing |= {int(c) for c in np.nonzero(around >= share * around.sum())[0] if 0 < c < 255 and c != inner}
     return enclosing
 
 
@@ -145,7 +142,7 @@ def clear_of_ends(region: np.ndarray, end_share: float) -> np.ndarray:
 
 def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0,
                   end_share: float = 0.0, on_top_margin_m: float = 0.0,
-                  passed_over: frozenset[int] = frozenset(), on_top_enclosed_share: float = 0.0) -> GraspPixel:
+                  passed_over: frozenset[int] = frozenset()) -> GraspPixel:
     """The paper's depth-optimal grasp pixel; ``k`` is the number of nearest-to-camera candidates.
 
     ``clearance_px`` (ours; 0 = the paper's search) keeps the candidates that far from other
@@ -154,8 +151,7 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
     ``end_share`` (ours; 0 = the paper's search) keeps them off that share of the class region's
     length at each end (``clear_of_ends``). ``on_top_margin_m`` > 0 (ours; 0 = the paper's largest class) passes
     over a class another garment lies on (``covered_classes``) while one that nothing lies on is there;
-    ``on_top_enclosed_share`` > 0 (ours) does the same for a class that rings another's outline
-    (``enclosing_classes``); ``passed_over`` classes are passed over while another is there (still kept clear of).
+    ``passed_over`` classes are passed over while another is there (still kept clear of).
     """
     if k < 1:
         raise ValueError(f"k must be a positive count of candidate pixels, got {k}")
@@ -163,7 +159,7 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
         raise ValueError(f"end_share must be in [0, 0.5) of the region's length, got {end_share}")
     if mask.shape != depth.shape:
         raise ValueError(f"mask {mask.shape} and depth {depth.shape} differ in shape")
-    c, region = _largest_class(mask, depth, on_top_margin_m, passed_over, on_top_enclosed_share)
+    c, region = _largest_class(mask, depth, on_top_margin_m, passed_over)
     centre = _rect_centre(region)
     v, u = np.nonzero(clear_of_other_garments(mask, clear_of_ends(region, end_share), c, clearance_px))
     d = depth[v, u]
@@ -173,17 +169,16 @@ def depth_optimal(mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px
 
 
 def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray | None = None,
-                     on_top_margin_m: float = 0.0, passed_over: frozenset[int] = frozenset(),
-                     on_top_enclosed_share: float = 0.0) -> GraspPixel:
+                     on_top_margin_m: float = 0.0, passed_over: frozenset[int] = frozenset()) -> GraspPixel:
     """The baseline: the centre of the largest class's minimum-area rectangle, on the garment or not.
 
     ``excluded`` (H, W bool) are pixels the grasp may not be put on (where an earlier pick of the
     scene failed). A centre off the garment stays where it is, as the paper's baseline has it, but
     once a pick there has failed the same centre would come back unchanged (its bare pixels are
     nobody's to remove), so an excluded centre gives way to the region's pixel nearest to it.
-    ``on_top_margin_m``, ``passed_over`` and ``on_top_enclosed_share`` as in ``depth_optimal``.
+    ``on_top_margin_m`` and ``passed_over`` as in ``depth_optimal``.
     """
-    c, region = _largest_class(mask, depth, on_top_margin_m, passed_over, on_top_enclosed_share)
+    c, region = _largest_class(mask, depth, on_top_margin_m, passed_over)
     centre = _rect_centre(region)
     h, w = mask.shape
     u, v = int(np.clip(round(centre[0]), 0, w - 1)), int(np.clip(round(centre[1]), 0, h - 1))
@@ -198,13 +193,13 @@ def geometric_centre(mask: np.ndarray, depth: np.ndarray, excluded: np.ndarray |
 
 def choose(strategy: str, mask: np.ndarray, depth: np.ndarray, k: int = 50, clearance_px: float = 0.0,
            excluded: np.ndarray | None = None, end_share: float = 0.0, on_top_margin_m: float = 0.0,
-           passed_over: frozenset[int] = frozenset(), on_top_enclosed_share: float = 0.0) -> GraspPixel:
+           passed_over: frozenset[int] = frozenset()) -> GraspPixel:
     """The strategy's grasp pixel in ``mask``; ``excluded`` pixels (failed picks' surroundings) are never
     chosen (depth-optimal searches only garment pixels, and the caller has cleared those from ``mask``)."""
     if strategy == "depth-optimal":
-        return depth_optimal(mask, depth, k, clearance_px, end_share, on_top_margin_m, passed_over, on_top_enclosed_share)
+        return depth_optimal(mask, depth, k, clearance_px, end_share, on_top_margin_m, passed_over)
     if strategy == "centre":
-        return geometric_centre(mask, depth, excluded, on_top_margin_m, passed_over, on_top_enclosed_share)
+        return geometric_centre(mask, depth, excluded, on_top_margin_m, passed_over)
     raise ValueError(f"unknown grasp strategy '{strategy}'; allowed: {list(STRATEGIES)}")
 
 
@@ -274,13 +269,14 @@ def plan_grasp(seen: np.ndarray, searched: np.ndarray, depth: np.ndarray, fx: fl
     pick of this scene failed), cleared from ``searched`` by the caller; ``end_share`` keeps depth-optimal
     candidates off the ends of the region's length (``clear_of_ends``), ``on_top_margin_m`` passes over a
     class another garment lies on (``covered_classes``), ``on_top_enclosed_share`` one that rings another
-    (``enclosing_classes``), ``passed_over`` over the classes given.
+    (``enclosing_classes``, added to ``passed_over``), ``passed_over`` over the classes given.
     """
     garment = (searched > 0) & (searched != 255) & (depth > 0)
     clearance_px = clearance_m * fx / float(np.median(depth[garment])) if garment.any() and clearance_m > 0 else 0.0
+    if on_top_enclosed_share > 0:
+        passed_over = passed_over | enclosing_classes(searched, on_top_enclosed_share)
     try:
-        g = choose(strategy, searched, depth, k, clearance_px, excluded, end_share, on_top_margin_m, passed_over,
-                   on_top_enclosed_share)
+        g = choose(strategy, searched, depth, k, clearance_px, excluded, end_share, on_top_margin_m, passed_over)
     except NoGraspError:
         return None
     if name is not None:

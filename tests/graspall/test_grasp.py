@@ -68,11 +68,14 @@ def test_by_outline_a_garment_ringed_by_another_is_picked_first_and_one_at_its_e
     assert enclosing_classes(mask, 0.6) == {4}
     assert depth_optimal(mask, depth, k=20).class_id == 4, "off: the paper's largest class"
     for strategy in ("depth-optimal", "centre"):
-        assert choose(strategy, mask, depth, 20, on_top_enclosed_share=0.6).class_id == 7, strategy
+        assert choose(strategy, mask, depth, 20, passed_over=enclosing_classes(mask, 0.6)).class_id == 7, strategy
+        planned = plan_grasp(mask, mask, depth, 200.0, strategy, 20, 0.0, 0.06, on_top_enclosed_share=0.6)
+        assert planned.region_class_id == 7, f"{strategy}: the loop's planning passes over the ringing class"
     edge = np.zeros((60, 60), np.uint8)
     edge[10:50, 10:40] = 4
     edge[25:35, 35:50] = 7  # a sock under the skirt's edge (or on it), most of its outline on the seat
-    assert enclosing_classes(edge, 0.6) == set() and depth_optimal(edge, depth, k=20, on_top_enclosed_share=0.6).class_id == 4
+    assert enclosing_classes(edge, 0.6) == set()
+    assert plan_grasp(edge, edge, depth, 200.0, "depth-optimal", 20, 0.0, 0.06, on_top_enclosed_share=0.6).region_class_id == 4
     beside = np.zeros((60, 60), np.uint8)
     beside[10:50, 5:30], beside[10:50, 30:55] = 4, 7
     assert enclosing_classes(beside, 0.6) == set()
@@ -81,7 +84,7 @@ def test_by_outline_a_garment_ringed_by_another_is_picked_first_and_one_at_its_e
     speck[30:34, 30:34] = 7  # 16 pixels: a speck of another class in the skirt is not a garment lying on it
     assert enclosing_classes(speck, 0.6) == set()
     mask[mask == 7] = 4  # nothing ringed left in view
-    assert depth_optimal(mask, depth, k=20, on_top_enclosed_share=0.6).class_id == 4
+    assert plan_grasp(mask, mask, depth, 200.0, "depth-optimal", 20, 0.0, 0.06, on_top_enclosed_share=0.6).region_class_id == 4
     for bad in (0.3, 1.2):
         with pytest.raises(ConfigError, match="protocol.on_top_enclosed_share"):
             validate_protocol(TrialProtocol(on_top_enclosed_share=bad))
