@@ -15,5 +15,10 @@ scene:
   garments_min: 1
   garments_max: 3        # the trials lay 1-2; a third teaches garments touching and overlapping
   fold_probability: 0.75
+  # The shipped checkpoints were trained on folders made before stacked garments fell at finer steps
+  # and before crossing cloth was laid again; these two lines keep this command making those folders.
+  # Drop them for data with the trial cell's settling (configs/sim_trials.yaml).
+  stacked_fall_substeps: 1
+  reject_crossing_cloth: false
 lighting:
   levels: 8

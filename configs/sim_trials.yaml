@@ -62,6 +62,9 @@ world:
     garments_min: 1
     garments_max: 2
     fold_probability: 0.9
+    stacked_fall_s: 0.5          # garments that start stacked fall this long at finer steps: cloth stepped
+    stacked_fall_substeps: 8     # at the full step passed through cloth on most such landings (docs/pybullet_cloth.md)
+    reject_crossing_cloth: true  # a settled layout whose cloths still cross is laid again
   camera:                # a RealSense D455-class colour camera: the central 65 x 65 deg square of its
     size: 256            # 90 x 65 deg view, mounted 1.6 m above the floor (1.0-1.2 m over the seat or
     fov_deg: 65.0        # mattress) over the pick area's middle: a 1.3-1.5 m square, ~5.5 mm per pixel

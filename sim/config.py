@@ -37,6 +37,13 @@ class SceneConfig:
     settle_min_s: float = 0.5  # s before the stillness test may stop settling
     settle_speed_mps: float = 0.05  # settled when no vertex moves faster than this
     setup_retries: int = 3  # new layouts tried when a settle fails (garment blown up or off the furniture)
+    # Cloth falling onto cloth at the full step can pass through it (its contact misses), and a pair so
+    # tangled lifts together as no real pair would (docs/pybullet_cloth.md). Where garments start
+    # stacked, the first ``stacked_fall_s`` of the settle is stepped ``stacked_fall_substeps`` times finer,
+    # and a settled layout whose cloths still cross is tried again (``reject_crossing_cloth``).
+    stacked_fall_s: float = 0.5  # s of simulated time
+    stacked_fall_substeps: int = 8  # physics steps per physics_dt while it falls (1: no finer steps)
+    reject_crossing_cloth: bool = True
     # Fabric looks. Empty ``fabric_patterns`` = each category's own mix of the four procedural
     # patterns; a list (any of sim.textures.ALL_PATTERNS) is drawn uniformly instead (the
     # real-like domain uses heather, gingham and dots the training sim never shows).
@@ -171,6 +178,10 @@ def validate(cfg: SimConfig) -> SimConfig:
              f"need 0 < settle_min_s <= settle_max_s, got {s.settle_min_s}, {s.settle_max_s}")
     require(s.settle_speed_mps > 0, "scene.settle_speed_mps", f"must be positive, got {s.settle_speed_mps}")
     require(s.setup_retries >= 0, "scene.setup_retries", f"must be >= 0, got {s.setup_retries}")
+    require(0 <= s.stacked_fall_s <= s.settle_max_s, "scene.stacked_fall_s",
+            f"must be in [0, scene.settle_max_s = {s.settle_max_s}] s, got {s.stacked_fall_s}")
+    require(isinstance(s.stacked_fall_substeps, int) and 1 <= s.stacked_fall_substeps <= 32,
+            "scene.stacked_fall_substeps", f"must be an integer in [1, 32], got {s.stacked_fall_substeps}")
     require(s.furniture_jitter_m >= 0, "scene.furniture_jitter_m", f"must be >= 0, got {s.furniture_jitter_m}")
     from sim.textures import ALL_PATTERNS
     for i, pattern in enumerate(s.fabric_patterns):

@@ -203,6 +203,49 @@ class ClothMesh:
         return path
 
 
+def mesh_edges(faces: np.ndarray) -> np.ndarray:
+    """(E, 2) the triangle mesh's distinct edges, lower vertex index first."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    return np.unique(e, axis=0)
+
+
+def edges_through(vertices_a: np.ndarray, faces_a: np.ndarray, vertices_b: np.ndarray, faces_b: np.ndarray) -> int:
+    """How many edges of mesh a pass through a triangle of mesh b (segment-triangle intersection).
+
+    Two cloths resting on each other, however closely, cross nowhere; a cloth that has gone
+    through another (simulated cloth can, where its contact misses) crosses along a curve, and
+    lifting one then lifts the other, as no real garment would.
+    """
+    edges = mesh_edges(faces_a)
+    p0, p1 = vertices_a[edges[:, 0]], vertices_a[edges[:, 1]]
+    t0, t1, t2 = (vertices_b[faces_b[:, i]] for i in range(3))
+    lo_e, hi_e = np.minimum(p0, p1), np.maximum(p0, p1)
+    lo_t, hi_t = np.minimum(np.minimum(t0, t1), t2), np.maximum(np.maximum(t0, t1), t2)
+    ei, ti = np.nonzero(np.all((lo_e[:, None] <= hi_t[None]) & (lo_t[None] <= hi_e[:, None]), axis=2))
+    if len(ei) == 0:
+        return 0
+    # Moller-Trumbore on the pairs whose boxes overlap: the segment p0 + s (p1 - p0), s in [0, 1].
+    d, o, a = p1[ei] - p0[ei], p0[ei], t0[ti]
+    e1, e2 = t1[ti] - a, t2[ti] - a
+    pv = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, pv)
+    ok = np.abs(det) > 1e-12
+    inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
+    tv = o - a
+    u = np.einsum("ij,ij->i", tv, pv) * inv
+    qv = np.cross(tv, e1)
+    v = np.einsum("ij,ij->i", d, qv) * inv
+    s = np.einsum("ij,ij->i", e2, qv) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (s >= 0) & (s <= 1)
+    return int(len(np.unique(ei[hit])))
+
+
+def cloths_crossing(vertices_a: np.ndarray, faces_a: np.ndarray, vertices_b: np.ndarray, faces_b: np.ndarray) -> int:
+    """Edges of either cloth passing through the other's triangles: 0 for cloths that do not interpenetrate."""
+    return (edges_through(vertices_a, faces_a, vertices_b, faces_b)
+            + edges_through(vertices_b, faces_b, vertices_a, faces_a))
+
+
 def _resample_closed(outline: Outline, spacing: float) -> np.ndarray:
     """Points every ``spacing`` metres along the closed polygon, corners kept."""
     out = []

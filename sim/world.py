@@ -24,7 +24,7 @@ from graspall.imaging import GREY_WEIGHTS
 from sim.camera import OverheadCamera
 from sim.config import SimConfig
 from sim.depth_sensor import apply_depth_noise
-from sim.garments import GarmentSample, fold_vertices, sample_garment, stable_stiffness
+from sim.garments import GarmentSample, cloths_crossing, fold_vertices, sample_garment, stable_stiffness
 from sim.lighting import IlluminationSetting, record, render_group, sample_ladder
 from sim.scenes import SceneLayout, build_layout, sample_layout
 from sim.textures import save_texture
@@ -42,6 +42,22 @@ def lies_on_furniture(layout: SceneLayout, vertices: np.ndarray) -> bool:
     lo, hi = layout.furniture_bounds
     on_top = np.all((vertices[:, :2] >= lo) & (vertices[:, :2] <= hi), axis=1) & (vertices[:, 2] > layout.surface.centre[2] - 0.15)
     return bool(on_top.mean() >= 0.5)
+
+
+def overlap_from_above(a: np.ndarray, b: np.ndarray) -> bool:
+    """Do two point sets' bounding boxes overlap seen from above (x, y)?"""
+    return bool(np.all(a[:, :2].min(axis=0) <= b[:, :2].max(axis=0)) and np.all(b[:, :2].min(axis=0) <= a[:, :2].max(axis=0)))
+
+
+def _any_stacked(shapes: list[np.ndarray]) -> bool:
+    return any(overlap_from_above(a, b) for i, a in enumerate(shapes) for b in shapes[i + 1:])
+
+
+def crossing_pairs(client, garments: list["Garment"]) -> list[tuple["Garment", "Garment"]]:
+    """The pairs of garments whose cloths pass through each other (``cloths_crossing``), in drop order."""
+    shapes = [(g, g.vertices(client)) for g in garments]
+    return [(a, b) for i, (a, va) in enumerate(shapes) for b, vb in shapes[i + 1:]
+            if overlap_from_above(va, vb) and cloths_crossing(va, a.sample.mesh.faces, vb, b.sample.mesh.faces) > 0]
 
 
 class SceneSetupError(RuntimeError):
@@ -189,7 +205,8 @@ class World:
             placed: list[np.ndarray] = []
             garments = [self._drop(rng, layout, cat, i + 1, placed) for i, cat in enumerate(cats)]
             t0 = time.perf_counter()
-            settle_s = self._settle(garments)
+            settle_s = self._fall_finely() if _any_stacked(placed) else 0.0
+            settle_s += self._settle(garments)
             settle_wall += time.perf_counter() - t0
             last_reason = self._check_settled(layout, garments)
             if not last_reason:
@@ -218,9 +235,8 @@ class World:
         shape = fold_vertices(sample.mesh.vertices, rng) if rng.uniform() < sc.fold_probability else sample.mesh.vertices
         start = shape @ rot.T + np.array([*xy, 0.0])
         floor_z = surface.centre[2] + rng.uniform(*sc.drop_height_m)
-        lo, hi = start[:, :2].min(axis=0), start[:, :2].max(axis=0)
         for other in placed:
-            if np.all(other[:, :2].min(axis=0) <= hi) and np.all(lo <= other[:, :2].max(axis=0)):
+            if overlap_from_above(start, other):
                 floor_z = max(floor_z, other[:, 2].max() + 0.03)
         start[:, 2] += floor_z - start[:, 2].min()
         placed.append(start)
@@ -240,6 +256,25 @@ class World:
         c.changeVisualShape(body, -1, textureUniqueId=tex, flags=pybullet.VISUAL_SHAPE_DOUBLE_SIDED)
         cat_id = self.cfg.scene.categories.index(category) + 1
         return Garment(body, instance_id, category, cat_id, sample)
+
+    def _fall_finely(self) -> float:
+        """Step the first ``scene.stacked_fall_s`` at ``physics_dt / stacked_fall_substeps``; simulated seconds.
+
+        Garments that start stacked land on one another at up to 2 m/s, about 7 mm a step at
+        ``physics_dt``, more than the cloth's contact margin, and on most such landings one cloth
+        passed partly through the other. Finer steps while they fall keep the contact on most of
+        them; a layout that still crosses once settled is laid again (``_check_settled``).
+        """
+        sc, c = self.cfg.scene, self.client
+        if sc.stacked_fall_substeps == 1 or sc.stacked_fall_s == 0:
+            return 0.0
+        c.setPhysicsEngineParameter(fixedTimeStep=sc.physics_dt / sc.stacked_fall_substeps)
+        try:
+            for _ in range(int(round(sc.stacked_fall_s / sc.physics_dt)) * sc.stacked_fall_substeps):
+                c.stepSimulation()
+        finally:
+            c.setPhysicsEngineParameter(fixedTimeStep=sc.physics_dt)
+        return sc.stacked_fall_s
 
     def _settle(self, garments: list[Garment]) -> float:
         """Step until no cloth vertex moves faster than the threshold (after a minimum time)."""
@@ -274,6 +309,10 @@ class World:
                 return f"{g.category} cloth blew up (fell through the floor or stretched)"
             if not lies_on_furniture(layout, v):
                 return f"{g.category} slid off the {layout.scene_type}"
+        crossing = crossing_pairs(self.client, garments) if self.cfg.scene.reject_crossing_cloth else []
+        if crossing:
+            a, b = crossing[0]
+            return f"the {a.category} and {b.category} cloth pass through each other"
         return ""
 
     def capture(self, state: SceneState, rng: np.random.Generator,

@@ -15,7 +15,7 @@ from sim.backend import OracleSegmenter
 from sim.config import TrialConfig, validate_trials
 from sim.robot import jaw_contact
 from sim.trials import TrialWorld, preflight
-from sim.world import lies_on_furniture
+from sim.world import crossing_pairs, lies_on_furniture
 
 from .test_trials import _cfg, _oracle_point, _robot  # one small trial world and scene helper for the trial tests
 
@@ -46,11 +46,17 @@ def test_a_top_lowered_into_its_tub_lands_there(tw, scene_type, seed):
 
 @pytest.fixture
 def stacked():
-    """A top stacked on a pair of trousers (a tiny drop patch), with the robot over them."""
-    t = TrialWorld(_cfg(flat=False, drop_reach_m=[0.31, 0.32], drop_across_m=[-0.01, 0.01]))
+    """A top stacked on a pair of trousers (a tiny drop patch), with the robot over them. Settled at the full step
+    throughout, as scenes were before stacked garments fell at finer steps: on this seed the top's cloth then lies
+    partly through the trousers' (so the pair comes up together, what the judge's report of garments carried
+    along is tested on); the finer fall does not lay this pair without crossing within the layouts it may try."""
+    cfg = _cfg(flat=False, drop_reach_m=[0.31, 0.32], drop_across_m=[-0.01, 0.01])
+    cfg.world.scene.stacked_fall_substeps, cfg.world.scene.reject_crossing_cloth = 1, False
+    t = TrialWorld(cfg)
     try:
         robot = _robot(t, 5, ["trousers", "top"], "sofa")
         lower, upper = t.state.garments
+        assert crossing_pairs(t.client, [lower, upper]), "the pair no longer crosses: the carried-along tests lose their case"
         yield t, robot, lower, upper, t.arm.to_cell(lower.vertices(t.client)), t.arm.to_cell(upper.vertices(t.client))
     finally:
         t.close()
@@ -86,8 +92,8 @@ def _bare_point_of_the_lower(robot, lo_v: np.ndarray, up_v: np.ndarray) -> np.nd
     return lo_v[candidates[np.argmin(np.linalg.norm(lo_v[candidates, :2] - up_v[:, :2].mean(0), axis=1))]]
 
 
-def test_a_garment_lying_on_the_one_carried_away_is_reported_where_it_ends_up(stacked):
-    # The pinch takes the trousers where the top lying on them does not cover them.
+def test_a_garment_carried_along_with_the_one_lifted_is_reported_where_it_ends_up(stacked):
+    # The pinch takes the trousers where the top, its cloth partly through theirs, does not cover them.
     t, robot, lower, upper, lo_v, up_v = stacked
     assert robot.pick(_bare_point_of_the_lower(robot, lo_v, up_v), APPROACH).holding and robot.last_lifted == lower.body
     assert robot.place("trousers").released

@@ -42,6 +42,15 @@ def test_non_positive_counts_are_refused(section, key, value):
         sim_config_from_dict({section: {key: value}})
 
 
+@pytest.mark.parametrize("key,value,allowed", [
+    ("stacked_fall_substeps", 0, r"integer in \[1, 32\]"), ("stacked_fall_substeps", 64, r"integer in \[1, 32\]"),
+    ("stacked_fall_s", -0.1, r"in \[0, scene\.settle_max_s"), ("stacked_fall_s", 5.0, r"in \[0, scene\.settle_max_s"),
+])
+def test_a_stacked_fall_setting_out_of_range_is_refused_naming_the_key(key, value, allowed):
+    with pytest.raises(ConfigError, match=rf"scene\.{key}.*{allowed}"):
+        sim_config_from_dict({"scene": {key: value}})
+
+
 def test_garments_max_below_min():
     with pytest.raises(ConfigError, match=r"scene\.garments_max"):
         sim_config_from_dict({"scene": {"garments_min": 3, "garments_max": 2}})

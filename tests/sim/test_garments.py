@@ -1,4 +1,5 @@
-"""The garment library: every category meshes cleanly with its typical outline and size; textures and folds."""
+"""The garment library: every category meshes cleanly with its typical outline and size; textures and folds;
+one cloth passing through another is told from one resting on it."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,7 +11,8 @@ from scipy.spatial import ConvexHull
 from sim.config import GARMENT_CATEGORIES
 from matplotlib.path import Path as PolygonPath
 
-from sim.garments import GARMENT_SPECS, fold_vertices, outline_trousers, sample_garment, stable_stiffness
+from sim.garments import (GARMENT_SPECS, cloths_crossing, fold_vertices, outline_trousers, sample_garment,
+                          stable_stiffness)
 from sim.textures import PATTERNS, fabric_texture
 
 # (min, max) of the longest side in metres, per category: a sock is not a scarf.
@@ -89,3 +91,18 @@ def test_stiffness_cap_scales_with_node_mass_and_time_step():
 def test_unknown_category_is_refused():
     with pytest.raises(ValueError, match="unknown garment category 'cape'"):
         sample_garment("cape", np.random.default_rng(0))
+
+
+def test_a_cloth_through_another_crosses_it_and_one_resting_on_it_does_not():
+    sock, top = (sample_garment(c, np.random.default_rng(4)).mesh for c in ("sock", "top"))
+    centre = lambda v: v - v.mean(axis=0)  # noqa: E731
+    lying = centre(top.vertices)
+    resting = centre(sock.vertices) + [0.0, 0.0, 0.004]  # closer than the contact margin, still apart
+    assert cloths_crossing(lying, top.faces, resting, sock.faces) == 0
+    # The sock stood on its edge through the top: its edges cross the top's triangles and the top's its own.
+    upright = centre(sock.vertices)[:, [0, 2, 1]]
+    crossing = cloths_crossing(lying, top.faces, upright, sock.faces)
+    assert crossing > 0
+    assert crossing == cloths_crossing(upright, sock.faces, lying, top.faces), "the count does not depend on the order"
+    # Far apart, nothing to cross.
+    assert cloths_crossing(lying, top.faces, upright + [2.0, 0.0, 0.0], sock.faces) == 0

@@ -7,7 +7,7 @@ import pytest
 from graspall.imaging import luminance
 from sim.config import SimConfig
 from sim.lighting import degrade, sample_ladder, temperature_rgb
-from sim.world import World
+from sim.world import World, crossing_pairs
 from tests.conftest import tiny_config
 
 
@@ -161,3 +161,19 @@ def test_depth_sensor_model_adds_noise_and_holes(scene):
     dark = apply_depth_noise(clean, np.full(clean.shape, 0.01), state.camera.intrinsics,
                              DepthNoiseConfig(enabled=True), np.random.default_rng(0))
     assert (dark == 0).mean() > holes.mean(), "dark surfaces lose more returns"
+
+
+def test_a_layout_whose_cloths_pass_through_each_other_is_not_a_scene(world, scene):
+    state, _ = scene
+    top, sock = state.garments[0], state.garments[1]
+    assert crossing_pairs(world.client, state.garments) == [], "the settled scene's cloths cross"
+    assert world._check_settled(state.layout, state.garments) == ""
+    lay = sock.vertices(world.client)
+    try:  # stand the sock on its edge through the middle of the top, as cloth that tunnelled would lie
+        t = top.vertices(world.client)
+        flat = lay - lay.mean(axis=0)
+        world.client.resetMeshData(sock.body, vertices=(flat[:, [0, 2, 1]] + t.mean(axis=0)).tolist())
+        assert [(a.category, b.category) for a, b in crossing_pairs(world.client, state.garments)] == [("top", "sock")]
+        assert world._check_settled(state.layout, state.garments) == "the top and sock cloth pass through each other"
+    finally:
+        world.client.resetMeshData(sock.body, vertices=lay.tolist())
