@@ -20,5 +20,8 @@ scene:
   # Drop them for data with the trial cell's settling (configs/sim_trials.yaml).
   stacked_fall_substeps: 1
   reject_crossing_cloth: false
+  # ... and they were meshed at each category's own edge length, which the trial cell coarsens for
+  # speed: this keeps it (drop it for data meshed as the trials mesh).
+  mesh_spacing_scale: {top: 1.0, trousers: 1.0, brief: 1.0, skirt: 1.0, sock: 1.0, glove: 1.0, hat: 1.0, scarf: 1.0}
 lighting:
   levels: 8

@@ -65,6 +65,10 @@ world:
     stacked_fall_s: 0.5          # garments that start stacked fall this long at finer steps: cloth stepped
     stacked_fall_substeps: 8     # at the full step passed through cloth on most such landings (docs/pybullet_cloth.md)
     reject_crossing_cloth: true  # a settled layout whose cloths still cross is laid again
+    # Mesh edges this many times each category's own (sim/garments.py): about half the vertices and
+    # 2.4 times faster cloth (docs/pybullet_cloth.md, "Coarser meshes"); the tie keeps its own, since
+    # a tie meshed coarser than its narrow end hangs stiff and lands only in part.
+    mesh_spacing_scale: {top: 1.5, trousers: 1.5, brief: 1.5, skirt: 1.5, sock: 1.5, glove: 1.5, hat: 1.5, scarf: 1.5}
   camera:                # a RealSense D455-class colour camera: the central 65 x 65 deg square of its
     size: 256            # 90 x 65 deg view, mounted 1.6 m above the floor (1.0-1.2 m over the seat or
     fov_deg: 65.0        # mattress) over the pick area's middle: a 1.3-1.5 m square, ~5.5 mm per pixel

@@ -17,6 +17,8 @@ world:
     garments_min: 1
     garments_max: 2
     fold_probability: 0.9
+    # the cell's cloth meshes (configs/sim_trials.yaml): the same world, seen through another camera
+    mesh_spacing_scale: {top: 1.5, trousers: 1.5, brief: 1.5, skirt: 1.5, sock: 1.5, glove: 1.5, hat: 1.5, scarf: 1.5}
     fabric_patterns: [heather, gingham, dots, solid]
     fabric_saturation: [0.1, 0.6]
     fabric_value: [0.2, 0.85]

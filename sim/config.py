@@ -44,6 +44,11 @@ class SceneConfig:
     stacked_fall_s: float = 0.5  # s of simulated time
     stacked_fall_substeps: int = 8  # physics steps per physics_dt while it falls (1: no finer steps)
     reject_crossing_cloth: bool = True
+    # A named category's mesh edge length (sim.garments.GARMENT_SPECS) times its factor here; the rest
+    # keep theirs. A cloth step costs what the engine's implicit solve over its vertices costs, so
+    # coarser meshes are faster (docs/pybullet_cloth.md, "Where a step's time goes"); finer ones drape
+    # in more detail, and a narrow garment meshed coarser than its width no longer hangs as cloth does.
+    mesh_spacing_scale: dict[str, float] = field(default_factory=dict)
     # Fabric looks. Empty ``fabric_patterns`` = each category's own mix of the four procedural
     # patterns; a list (any of sim.textures.ALL_PATTERNS) is drawn uniformly instead (the
     # real-like domain uses heather, gingham and dots the training sim never shows).
@@ -180,6 +185,11 @@ def validate(cfg: SimConfig) -> SimConfig:
     require(s.setup_retries >= 0, "scene.setup_retries", f"must be >= 0, got {s.setup_retries}")
     require(0 <= s.stacked_fall_s <= s.settle_max_s, "scene.stacked_fall_s",
             f"must be in [0, scene.settle_max_s = {s.settle_max_s}] s, got {s.stacked_fall_s}")
+    for category, factor in s.mesh_spacing_scale.items():
+        require(category in GARMENT_CATEGORIES, f"scene.mesh_spacing_scale.{category}",
+                f"unknown category; allowed: {list(GARMENT_CATEGORIES)}")
+        require(isinstance(factor, (int, float)) and 0.5 <= factor <= 2.0, f"scene.mesh_spacing_scale.{category}",
+                f"must be in [0.5, 2] (a multiple of the category's mesh edge length), got {factor!r}")
     require(isinstance(s.stacked_fall_substeps, int) and 1 <= s.stacked_fall_substeps <= 32,
             "scene.stacked_fall_substeps", f"must be an integer in [1, 32], got {s.stacked_fall_substeps}")
     require(s.furniture_jitter_m >= 0, "scene.furniture_jitter_m", f"must be >= 0, got {s.furniture_jitter_m}")

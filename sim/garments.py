@@ -334,16 +334,17 @@ class GarmentSample:
 
 def sample_garment(category: str, rng: np.random.Generator, patterns: list[str] | None = None,
                    saturation: tuple[float, float] = (0.25, 0.9),
-                   value: tuple[float, float] = (0.25, 0.95)) -> GarmentSample:
+                   value: tuple[float, float] = (0.25, 0.95), spacing_scale: float = 1.0) -> GarmentSample:
     """Draw a garment of ``category``: outline size, fabric parameters, pattern and colours.
 
     ``patterns`` (any of ``ALL_PATTERNS``) replaces the category's own pattern mix with a uniform
-    draw; ``saturation`` and ``value`` bound the HSV colours of the fabric.
+    draw; ``saturation`` and ``value`` bound the HSV colours of the fabric; ``spacing_scale``
+    multiplies the category's mesh edge length (``scene.mesh_spacing_scale``).
     """
     if category not in GARMENT_SPECS:
         raise ValueError(f"unknown garment category '{category}'; allowed: {list(GARMENT_CATEGORIES)}")
     spec = GARMENT_SPECS[category]
-    mesh = mesh_outline(spec.outline(rng), spec.spacing_m)
+    mesh = mesh_outline(spec.outline(rng), spec.spacing_m * spacing_scale)
     if patterns:
         pattern = str(rng.choice(patterns))
     else:

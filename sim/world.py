@@ -224,7 +224,8 @@ class World:
         cloth that starts inside furniture or another cloth explodes.
         """
         sc, c = self.cfg.scene, self.client
-        sample = sample_garment(category, rng, sc.fabric_patterns, tuple(sc.fabric_saturation), tuple(sc.fabric_value))
+        sample = sample_garment(category, rng, sc.fabric_patterns, tuple(sc.fabric_saturation), tuple(sc.fabric_value),
+                                sc.mesh_spacing_scale.get(category, 1.0))
         obj = sample.mesh.write_obj(self.workdir / f"{self._tag()}_{category}.obj")
         surface = layout.surface
         local = rng.uniform(-surface.half_size, surface.half_size)

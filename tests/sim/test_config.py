@@ -45,6 +45,8 @@ def test_non_positive_counts_are_refused(section, key, value):
 @pytest.mark.parametrize("key,value,allowed", [
     ("stacked_fall_substeps", 0, r"integer in \[1, 32\]"), ("stacked_fall_substeps", 64, r"integer in \[1, 32\]"),
     ("stacked_fall_s", -0.1, r"in \[0, scene\.settle_max_s"), ("stacked_fall_s", 5.0, r"in \[0, scene\.settle_max_s"),
+    ("mesh_spacing_scale", {"top": 0.2}, r"\.top.*in \[0\.5, 2\]"), ("mesh_spacing_scale", {"tie": 3.0}, r"\.tie.*in \[0\.5, 2\]"),
+    ("mesh_spacing_scale", {"cape": 1.5}, r"\.cape.*unknown category"),
 ])
 def test_a_stacked_fall_setting_out_of_range_is_refused_naming_the_key(key, value, allowed):
     with pytest.raises(ConfigError, match=rf"scene\.{key}.*{allowed}"):

@@ -106,3 +106,11 @@ def test_a_cloth_through_another_crosses_it_and_one_resting_on_it_does_not():
     assert crossing == cloths_crossing(upright, sock.faces, lying, top.faces), "the count does not depend on the order"
     # Far apart, nothing to cross.
     assert cloths_crossing(lying, top.faces, upright + [2.0, 0.0, 0.0], sock.faces) == 0
+
+
+def test_a_larger_spacing_scale_meshes_the_same_garment_coarser():
+    """scene.mesh_spacing_scale multiplies the edge length: the same draw, the same outline, fewer vertices."""
+    fine, coarse = (sample_garment("top", np.random.default_rng(5), spacing_scale=k) for k in (1.0, 1.5))
+    assert len(coarse.mesh.vertices) < 0.6 * len(fine.mesh.vertices)  # about 1 / 1.5 ** 2 of them
+    assert coarse.mesh.area == pytest.approx(fine.mesh.area, rel=0.05)
+    assert coarse.mass_kg == pytest.approx(fine.mass_kg, rel=0.05)
