@@ -48,7 +48,7 @@ def test_non_positive_counts_are_refused(section, key, value):
     ("mesh_spacing_scale", {"top": 0.2}, r"\.top.*in \[0\.5, 2\]"), ("mesh_spacing_scale", {"tie": 3.0}, r"\.tie.*in \[0\.5, 2\]"),
     ("mesh_spacing_scale", {"cape": 1.5}, r"\.cape.*unknown category"),
 ])
-def test_a_stacked_fall_setting_out_of_range_is_refused_naming_the_key(key, value, allowed):
+def test_a_scene_setting_out_of_range_is_refused_naming_the_key(key, value, allowed):
     with pytest.raises(ConfigError, match=rf"scene\.{key}.*{allowed}"):
         sim_config_from_dict({"scene": {key: value}})
 
