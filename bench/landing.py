@@ -15,7 +15,10 @@ far it hangs.
 
 Over the tub, before the lowering, it also records where the held cloth is: the share of its
 vertices already inside the tub, and the share hanging outside the tub's walls below its rim
-(draped over a wall). Prints and saves JSON (default ``bench/results/landing.json``).
+(draped over a wall); and where along the garment the pinch holds it (``held_along``: 0 and 1 are
+its two ends), since a long garment held near an end hangs at nearly its full length, below the
+rims (docs/cell.md, "Scarves held at an end"); the summary scores those held within ``END_ZONE``
+of an end apart. Prints and saves JSON (default ``bench/results/landing.json``).
 """
 from __future__ import annotations
 
@@ -39,6 +42,7 @@ from sim.trials import preflight
 
 DEFAULT_OUT = "bench/results/landing.json"
 LONG_GARMENTS = ("trousers", "tie", "scarf", "skirt", "top")  # the ones that hang longer than a tub is high
+END_ZONE = 0.15  # a pinch this share of the garment's length from an end holds it "near an end"
 
 
 def draped_share(vertices: np.ndarray, basket) -> float:
@@ -46,6 +50,14 @@ def draped_share(vertices: np.ndarray, basket) -> float:
     local = to_local_xy(vertices, basket.centre[:2], basket.yaw)
     outside = ~np.all(np.abs(local) <= basket.half_extents, axis=1)
     return float((outside & (vertices[:, 2] <= basket.centre[2] + basket.height)).mean())
+
+
+def held_along(flat_vertices: np.ndarray, held: list[int]) -> float:
+    """Where a pinch holds a garment: the held vertices' mean place along the garment's long axis as cut
+    (the principal axis of its flat mesh's (V, 3) vertices, before any fold), 0 and 1 at its two ends."""
+    xy = flat_vertices[:, :2] - flat_vertices[:, :2].mean(axis=0)
+    along = xy @ np.linalg.eigh(np.cov(xy.T))[1][:, -1]
+    return float((along[held].mean() - along.min()) / np.ptp(along))
 
 
 def _scene(job: dict) -> dict:
@@ -57,6 +69,8 @@ def _scene(job: dict) -> dict:
         why = oracle_pick(cfg, robot, obs) if share is None else pick_along(cfg, tw, robot, share)
         if why:
             return {**row, "picked": False, "reason": why}
+        held = tw.garment(robot.last_lifted)
+        row["held_along"] = round(held_along(held.sample.mesh.vertices, robot.tw.arm.pinch.vertices[held.body]), 4)
         over = {}
 
         def look() -> None:
@@ -73,7 +87,8 @@ def _scene(job: dict) -> dict:
 
 
 def summarise(rows: list[dict], categories: list[str]) -> dict:
-    """Landed / placed per category and overall, with Wilson 95% intervals; picks that held nothing apart."""
+    """Landed / placed per category, overall, and for garments held near an end (within ``END_ZONE`` of their
+    length) and elsewhere, with Wilson 95% intervals; picks that held nothing apart."""
     placed = [r for r in rows if r["picked"]]
 
     def score(sub: list[dict]) -> dict:
@@ -81,7 +96,10 @@ def summarise(rows: list[dict], categories: list[str]) -> dict:
         return {"placed": n, "landed": k, "rate": round(k / n, 4) if n else None, "rate_ci95": wilson_interval(k, n)}
 
     seen = [r for r in placed if r["draped_before_lowering"] is not None]  # those that got over their tub
+    near_end = [min(r["held_along"], 1.0 - r["held_along"]) < END_ZONE for r in placed]
     return {"all": score(placed), "per_category": {c: score([r for r in placed if r["category"] == c]) for c in categories},
+            "held_near_an_end": score([r for r, e in zip(placed, near_end) if e]),
+            "held_elsewhere": score([r for r, e in zip(placed, near_end) if not e]),
             "not_picked": dict(Counter(r["reason"] for r in rows if not r["picked"])),
             "draped_before_lowering": {
                 "landed_max": max((r["draped_before_lowering"] for r in seen if r["landed"]), default=None),

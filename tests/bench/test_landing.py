@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from bench.landing import _scene, draped_share, main, summarise
+from bench.landing import _scene, draped_share, held_along, main, summarise
 from graspall.config import load_config
 from sim.baskets import Basket
 from sim.config import TrialConfig, validate_trials
@@ -27,17 +27,30 @@ def test_only_cloth_outside_the_walls_and_below_the_rim_counts_as_draped():
 
 
 def test_the_summary_scores_placed_garments_per_category_and_keeps_failed_picks_apart():
-    rows = [{"category": "top", "picked": True, "landed": True, "draped_before_lowering": 0.1},
-            {"category": "top", "picked": True, "landed": False, "draped_before_lowering": 0.3},
-            {"category": "tie", "picked": True, "landed": True, "draped_before_lowering": 0.0},
+    rows = [{"category": "top", "picked": True, "landed": True, "draped_before_lowering": 0.1, "held_along": 0.5},
+            {"category": "top", "picked": True, "landed": False, "draped_before_lowering": 0.3, "held_along": 0.95},
+            {"category": "tie", "picked": True, "landed": True, "draped_before_lowering": 0.0, "held_along": 0.1},
             {"category": "tie", "picked": False, "reason": "no grasp point"}]
     s = summarise(rows, ["top", "tie"])
     assert s["all"]["placed"] == 3 and s["all"]["landed"] == 2
     assert s["per_category"]["top"]["landed"] == 1 and s["per_category"]["tie"]["placed"] == 1
     assert s["not_picked"] == {"no grasp point": 1}
     assert s["draped_before_lowering"] == {"landed_max": 0.1, "failed": [0.3]}
+    assert (s["held_near_an_end"]["placed"], s["held_near_an_end"]["landed"]) == (2, 1)
+    assert (s["held_elsewhere"]["placed"], s["held_elsewhere"]["landed"]) == (1, 1)
     lo, hi = s["all"]["rate_ci95"]
     assert lo < 2 / 3 < hi
+
+
+def test_where_a_pinch_holds_a_garment_is_measured_along_its_flat_length_whichever_way_it_was_cut():
+    strip = np.array([[x, y, 0.0] for x in np.linspace(0.0, 1.0, 21) for y in (0.0, 0.1, 0.2)])  # 1 m x 0.2 m
+    at_an_end = [i for i, v in enumerate(strip) if v[0] <= 0.05]
+    middle = [i for i, v in enumerate(strip) if abs(v[0] - 0.5) < 1e-9]
+    assert min(held_along(strip, at_an_end), 1 - held_along(strip, at_an_end)) < 0.05
+    assert held_along(strip, middle) == pytest.approx(0.5, abs=1e-6)
+    turned = strip[:, [1, 0, 2]] + [3.0, -2.0, 0.0]  # cut along y, somewhere else: the same places
+    assert held_along(turned, middle) == pytest.approx(0.5, abs=1e-6)
+    assert min(held_along(turned, at_an_end), 1 - held_along(turned, at_an_end)) < 0.05
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -70,4 +83,5 @@ def test_a_scene_is_picked_placed_and_judged_with_the_cloth_seen_over_its_tub():
     json.dumps(row)  # what the benchmark saves
     assert row["category"] == "sock" and row["picked"], row
     assert 0.0 <= row["inside"] <= 1.0 and 0.0 <= row["draped_before_lowering"] <= 1.0
+    assert 0.0 <= row["held_along"] <= 1.0
     assert row["landed"] == (row["inside"] > cfg.baskets.inside_fraction and row["reason"] == "")
