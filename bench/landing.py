@@ -69,8 +69,8 @@ def _scene(job: dict) -> dict:
         why = oracle_pick(cfg, robot, obs) if share is None else pick_along(cfg, tw, robot, share)
         if why:
             return {**row, "picked": False, "reason": why}
-        held = tw.garment(robot.last_lifted)
-        row["held_along"] = round(held_along(held.sample.mesh.vertices, robot.tw.arm.pinch.vertices[held.body]), 4)
+        garment = tw.garment(robot.last_lifted)
+        row["held_along"] = round(held_along(garment.sample.mesh.vertices, tw.arm.pinch.vertices[garment.body]), 4)
         over = {}
 
         def look() -> None:
