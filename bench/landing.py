@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.one_garment import one_garment_scene, oracle_pick, pick_along
+from bench.one_garment import along_long_axis, one_garment_scene, oracle_pick, pick_along
 from bench.report import report
 from graspall.config import ConfigError, load_config
 from graspall.dataset import check_writable
@@ -55,9 +55,13 @@ def draped_share(vertices: np.ndarray, basket) -> float:
 def held_along(flat_vertices: np.ndarray, held: list[int]) -> float:
     """Where a pinch holds a garment: the held vertices' mean place along the garment's long axis as cut
     (the principal axis of its flat mesh's (V, 3) vertices, before any fold), 0 and 1 at its two ends."""
-    xy = flat_vertices[:, :2] - flat_vertices[:, :2].mean(axis=0)
-    along = xy @ np.linalg.eigh(np.cov(xy.T))[1][:, -1]
+    along = along_long_axis(flat_vertices)
     return float((along[held].mean() - along.min()) / np.ptp(along))
+
+
+def held_near_an_end(row: dict) -> bool:
+    """Did the pick hold the garment within ``END_ZONE`` of its length of one of its ends?"""
+    return min(row["held_along"], 1.0 - row["held_along"]) < END_ZONE
 
 
 def _scene(job: dict) -> dict:
@@ -96,10 +100,9 @@ def summarise(rows: list[dict], categories: list[str]) -> dict:
         return {"placed": n, "landed": k, "rate": round(k / n, 4) if n else None, "rate_ci95": wilson_interval(k, n)}
 
     seen = [r for r in placed if r["draped_before_lowering"] is not None]  # those that got over their tub
-    near_end = [min(r["held_along"], 1.0 - r["held_along"]) < END_ZONE for r in placed]
     return {"all": score(placed), "per_category": {c: score([r for r in placed if r["category"] == c]) for c in categories},
-            "held_near_an_end": score([r for r, e in zip(placed, near_end) if e]),
-            "held_elsewhere": score([r for r, e in zip(placed, near_end) if not e]),
+            "held_near_an_end": score([r for r in placed if held_near_an_end(r)]),
+            "held_elsewhere": score([r for r in placed if not held_near_an_end(r)]),
             "not_picked": dict(Counter(r["reason"] for r in rows if not r["picked"])),
             "draped_before_lowering": {
                 "landed_max": max((r["draped_before_lowering"] for r in seen if r["landed"]), default=None),

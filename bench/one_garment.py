@@ -47,13 +47,19 @@ def oracle_pick(cfg: TrialConfig, robot, observation) -> str:
     return "" if pick.holding else (pick.reason or "nothing held")
 
 
+def along_long_axis(vertices: np.ndarray) -> np.ndarray:
+    """Each of the (V, 3) vertices' place (m) along the principal axis of them all seen from above, about their
+    mean: a garment's length, whichever way it lies."""
+    centred = vertices[:, :2] - vertices[:, :2].mean(axis=0)
+    return centred @ np.linalg.eigh(np.cov(centred.T))[1][:, -1]
+
+
 def pick_along(cfg: TrialConfig, tw, robot, share: float) -> str:
     """Pick the garment at its top-layer vertex ``share`` of the way along its long axis (the principal axis of
     its vertices seen from above; 0 and 1 are its ends), in place of the oracle's plan; '' when the gripper
     holds it, else why not."""
     v = tw.state.garments[0].vertices(tw.client)
-    centred = v[:, :2] - v[:, :2].mean(axis=0)
-    along = centred @ np.linalg.eigh(np.cov(centred.T))[1][:, -1]
+    along = along_long_axis(v)
     target = along.min() + share * np.ptp(along)
     near = np.argsort(np.abs(along - target))[:8]
     top = near[np.argmax(v[near, 2])]  # the upper layer where the garment is folded
