@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from graspall import DEFAULT_CHECKPOINT
-from graspall.config import ConfigError, load_config, project_path, to_dict
+from graspall.config import ConfigError, load_config, project_path, seed_arg, to_dict
 from graspall.grasp import STRATEGIES
 from graspall.namer import namer_from_spec
 from graspall.dataset import check_writable
@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--strategy", choices=None, help=f"grasp strategy: {', '.join(STRATEGIES)} (default: config)")
     ap.add_argument("--trials", type=int, help="attempts per luminance bin and round (default: config, 15)")
     ap.add_argument("--rounds", type=int, help="rounds (default: config, 3)")
-    ap.add_argument("--seed", type=int, help="trial seed (default: config)")
+    ap.add_argument("--seed", type=seed_arg, help="trial seed (default: config)")
     ap.add_argument("--gui", action="store_true", help="show the PyBullet GUI (needs a display)")
     ap.add_argument("--record", metavar="DIR", help="save every attempt's frame, depth, mask, grasp pixel and outcome")
     ap.add_argument("--rerun", metavar="FILE.rrd", help="also write the attempts as a Rerun recording (rerun extra; "

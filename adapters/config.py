@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from graspall.config import require
+from graspall.config import check_seed, require
 
 STAGES = ("synthetic", "mixed", "real")  # the paper's: synthetic only; synthetic and real; real
 
@@ -120,6 +120,7 @@ class AdaptConfig:
         require(self.stages.synthetic.entropy_weight == 0, "stages.synthetic.entropy_weight",
                 "stage 'synthetic' sees no target frames (use stage 'mixed' for entropy)")
         t = self.train
+        check_seed(t.seed, "train.seed")
         for key in ("batch_size", "target_batch_size", "checkpoint_every", "log_every", "threads"):
             require(getattr(t, key) >= 1, f"train.{key}", f"must be at least 1, got {getattr(t, key)}")
         return self

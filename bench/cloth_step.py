@@ -26,7 +26,7 @@ import numpy as np
 import pybullet
 
 from bench.report import report
-from graspall.config import ConfigError, load_config
+from graspall.config import ConfigError, load_config, seed_arg
 from graspall.dataset import check_writable
 from sim.config import TrialConfig, validate_trials
 
@@ -80,7 +80,7 @@ def measure(cfg: TrialConfig, category: str, seed: int, steps: int, log_dir: Pat
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.cloth_step", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/sim_trials.yaml")
-    ap.add_argument("--seed", type=int, default=40_000)
+    ap.add_argument("--seed", type=seed_arg, default=40_000)
     ap.add_argument("--steps", type=int, default=150, help="steps timed in each state")
     ap.add_argument("--out", default=DEFAULT_OUT)
     args = ap.parse_args(argv)

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from bench.report import report
-from graspall.config import ConfigError
+from graspall.config import ConfigError, seed_arg
 from graspall.dataset import DatasetError
 from graspall.evaluate import evaluate
 from graspall.model import CheckpointError
@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--training", default="configs/dataset_cell.yaml", help="the training cell's dataset config")
     ap.add_argument("--real-like", default="configs/dataset_real_like.yaml")
     ap.add_argument("--scenes", type=int, default=16)
-    ap.add_argument("--seed", type=int, default=8)
+    ap.add_argument("--seed", type=seed_arg, default=8)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--data", default="runs/domain_shift", help="folder for the generated datasets")
     ap.add_argument("--out", default="bench/results/domain_shift.json")

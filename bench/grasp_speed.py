@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from graspall.config import ConfigError, load_config
+from graspall.config import ConfigError, load_config, seed_arg
 from bench.report import report
 from graspall.trials import summarise
 from sim.run import run_trials
@@ -25,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.grasp_speed", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/sim_trials.yaml")
     ap.add_argument("--trials", type=int, default=4, help="attempts per luminance bin (one round)")
-    ap.add_argument("--seed", type=int, default=20_000)
+    ap.add_argument("--seed", type=seed_arg, default=20_000)
     ap.add_argument("--out", default="bench/results/grasp_speed.json")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="override a key of --config for this run (as run_sim.py --set), e.g. to time another cloth")

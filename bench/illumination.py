@@ -32,7 +32,7 @@ import numpy as np
 from tqdm import tqdm
 
 from bench.report import line_plot, save_plot
-from graspall.config import ConfigError, load_config, project_path, require, to_dict
+from graspall.config import ConfigError, check_seed, load_config, project_path, require, to_dict
 from graspall.dataset import DatasetError, atomic_write_bytes, atomic_write_json
 from graspall.grasp import STRATEGIES
 from graspall.parallel import ParallelError, run_jobs
@@ -81,6 +81,9 @@ def load_benchmark(path: str) -> BenchmarkConfig:
                 f"{m.checkpoint} does not exist (train it: README, 'The model')")
     require(cfg.trials > 0 and cfg.rounds > 0, "trials/rounds", "must be positive counts")
     require(cfg.threads > 0 and cfg.speed_runs > 0, "threads/speed_runs", "must be positive counts")
+    check_seed(cfg.seed, "seed")
+    if cfg.test_seed is not None:
+        check_seed(cfg.test_seed, "test_seed")
     from sim.config import load_sim_config
     data_seed = load_sim_config(cfg.dataset_config).dataset.seed
     require(cfg.seed != data_seed, "seed", f"{cfg.seed} is the training dataset's seed ({cfg.dataset_config}); "

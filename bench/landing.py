@@ -32,7 +32,7 @@ import numpy as np
 
 from bench.one_garment import along_long_axis, one_garment_scene, oracle_pick, pick_along
 from bench.report import report
-from graspall.config import ConfigError, load_config
+from graspall.config import ConfigError, load_config, seed_arg
 from graspall.dataset import check_writable
 from graspall.parallel import run_jobs
 from graspall.trials import wilson_interval
@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", default="configs/sim_trials.yaml")
     ap.add_argument("--categories", default=",".join(LONG_GARMENTS), help="comma-separated (default: %(default)s)")
     ap.add_argument("--per-category", type=int, default=16, help="scenes per category (default: %(default)s)")
-    ap.add_argument("--seed", type=int, default=70_707, help="the scenes' seed (no other run uses it)")
+    ap.add_argument("--seed", type=seed_arg, default=70_707, help="the scenes' seed (no other run uses it)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="change one key of the config for this run (repeatable), e.g. baskets.lower_end_far_m=-0.1")
     ap.add_argument("--pick-along", type=float, default=None, metavar="SHARE",

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.report import report
+from graspall.config import seed_arg
 from sim.config import load_sim_config
 from sim.generate import generate
 
@@ -23,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.sim_speed", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/dataset.yaml")
     ap.add_argument("--scenes", type=int, default=20)
-    ap.add_argument("--seed", type=int, default=1000, help="seed of the benchmark scenes (default: %(default)s)")
+    ap.add_argument("--seed", type=seed_arg, default=1000, help="seed of the benchmark scenes (default: %(default)s)")
     ap.add_argument("--out", default="bench/results/sim_speed.json")
     args = ap.parse_args(argv)
     cfg = load_sim_config(args.config)

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.report import report
-from graspall.config import ConfigError, load_config
+from graspall.config import ConfigError, load_config, seed_arg
 from graspall.dataset import check_writable
 from graspall.parallel import run_jobs
 from graspall.trials import wilson_interval
@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.stacked_settle", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/sim_trials.yaml")
     ap.add_argument("--scenes", type=int, default=24, help="two-garment scenes per way of settling (default: %(default)s)")
-    ap.add_argument("--seed", type=int, default=50_000, help="the scenes' seed (no other run uses it)")
+    ap.add_argument("--seed", type=seed_arg, default=50_000, help="the scenes' seed (no other run uses it)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", default=DEFAULT_OUT)
     args = ap.parse_args(argv)

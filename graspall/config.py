@@ -5,6 +5,7 @@ Every config in the project is a (nested) dataclass whose defaults match the pap
 """
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import types
 import typing
@@ -24,6 +25,24 @@ def require(ok: bool, key: str, message: str) -> None:
     """Raise ``ConfigError`` naming ``key`` unless ``ok``: the one way validators state a rule."""
     if not ok:
         raise ConfigError(f"{key}: {message}")
+
+
+def check_seed(seed: int, key: str) -> None:
+    """Raise ``ConfigError`` naming ``key`` unless ``seed`` is a non-negative integer: the seeds of random
+    streams (numpy's generators refuse a negative one, and would only say so inside a worker)."""
+    require(isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0, key,
+            f"must be a non-negative integer (a random stream's seed), got {seed!r}")
+
+
+def seed_arg(text: str) -> int:
+    """An argparse type for every ``--seed``: a non-negative integer, refused at the command line otherwise."""
+    try:
+        seed = int(text)
+    except ValueError:
+        seed = -1
+    if seed < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a seed must be a non-negative integer")
+    return seed
 
 
 def from_dict(cls: type[T], data: dict[str, Any] | None, where: str = "") -> T:

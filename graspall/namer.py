@@ -36,7 +36,7 @@ from torch import nn
 from torch.nn import functional as F
 from tqdm import tqdm
 
-from graspall.config import ConfigError, from_dict, load_config, project_path, require
+from graspall.config import ConfigError, check_seed, from_dict, load_config, project_path, require
 from graspall.dataset import MiggDataset
 from graspall.grasp import garment_region
 from graspall.hal import Observation
@@ -84,6 +84,7 @@ class NamerConfig:
         for key in ("epochs", "batch", "min_pixels"):
             require(getattr(self, key) >= 1, f"namer.{key}", f"must be a positive count, got {getattr(self, key)}")
         require(self.lr > 0 and self.weight_decay >= 0, "namer.lr / weight_decay", "lr > 0, weight_decay >= 0")
+        check_seed(self.seed, "namer.seed")
         require(0 <= self.label_smoothing < 1 and 0 <= self.dropout < 1, "namer.label_smoothing / dropout",
                 "must be in [0, 1)")
         return self

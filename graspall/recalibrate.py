@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from graspall.config import seed_arg
 from graspall.data import GroupArrays, load_groups
 from graspall.model import CheckpointError, load_model, save_checkpoint
 
@@ -48,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--checkpoint", required=True)
     ap.add_argument("--data", required=True, help="the dataset the checkpoint was trained on (its train split)")
     ap.add_argument("--batches", type=int, default=150)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=seed_arg, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", required=True, help="the recalibrated checkpoint to write (never over the input)")
     args = ap.parse_args(argv)

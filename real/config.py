@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from graspall.config import load_config, require
+from graspall.config import check_seed, load_config, require
 from graspall.hal import validate_grasp_depth
 from graspall.protocol import TrialProtocol, validate_protocol
 
@@ -171,6 +171,8 @@ def validate(cfg: BridgeConfig) -> BridgeConfig:
         require(0 < v <= s.max_speed_percent, f"driver.realman.{key}",
                  f"{v} % is above safety.max_speed_percent ({s.max_speed_percent} %) or not positive")
     validate_protocol(cfg.protocol)
+    if cfg.driver.sim.seed is not None:
+        check_seed(cfg.driver.sim.seed, "driver.sim.seed")
     require(cfg.cell.attempts > 0, "cell.attempts", f"must be a positive count, got {cfg.cell.attempts}")
     require(cfg.driver.name in ("sim", "realman"), "driver.name", f"unknown driver '{cfg.driver.name}'; allowed: sim, realman")
     require(0.05 <= cfg.server.heartbeat_timeout_s <= 5.0, "server.heartbeat_timeout_s",

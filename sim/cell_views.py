@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graspall.config import ConfigError, load_config
+from graspall.config import ConfigError, load_config, seed_arg
 from graspall.grasp import deproject
 from graspall.loop import GraspLoop
 from sim.config import TrialConfig, validate_trials
@@ -121,7 +121,7 @@ def tile_attempts(folder: Path, out: Path, limit: int) -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.cell_views", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/sim_trials.yaml")
-    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--seed", type=seed_arg, default=3)
     ap.add_argument("--out", default="docs/img/cell.png")
     ap.add_argument("--attempts", metavar="DIR", help="tile the attempts run_sim.py --record DIR saved, instead")
     ap.add_argument("--max", type=int, default=6, help="attempts to tile (with --attempts)")

@@ -10,7 +10,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from graspall.config import ConfigError, deep_merge, from_dict, load_config, project_path, read_yaml, require
+from graspall.config import (ConfigError, check_seed, deep_merge, from_dict, load_config, project_path, read_yaml,
+                             require)
 from graspall.hal import validate_grasp_depth
 from graspall.protocol import TrialProtocol, validate_protocol
 
@@ -162,6 +163,7 @@ def validate(cfg: SimConfig) -> SimConfig:
     s, c, l, n, d = cfg.scene, cfg.camera, cfg.lighting, cfg.sensor, cfg.dataset
     require(d.scenes > 0, "dataset.scenes", f"must be a positive count, got {d.scenes}")
     require(0.0 <= d.test_fraction < 1.0, "dataset.test_fraction", f"must be in [0, 1), got {d.test_fraction}")
+    check_seed(d.seed, "dataset.seed")
     require(len(s.types) > 0, "scene.types", f"must name at least one of {list(SCENE_TYPES)}")
     for i, t in enumerate(s.types):
         require(t in SCENE_TYPES, f"scene.types[{i}]", f"unknown scene type '{t}'; allowed: {list(SCENE_TYPES)}")
@@ -258,6 +260,7 @@ def validate_trials(cfg: "TrialConfig") -> "TrialConfig":
     validate(cfg.world)
     a, b = cfg.arm, cfg.baskets
     validate_protocol(cfg.protocol)
+    check_seed(cfg.seed, "seed")
     require(0 < a.speed_scale <= 1, "arm.speed_scale", f"must be in (0, 1], got {a.speed_scale}")
     require(0 < a.lower_speed_scale <= 1, "arm.lower_speed_scale", f"must be in (0, 1], got {a.lower_speed_scale}")
     require(a.lift_height_m > 0, "arm.lift_height_m", f"must be positive, got {a.lift_height_m}")

@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from graspall.config import ConfigError, to_dict
+from graspall.config import ConfigError, seed_arg, to_dict
 from graspall.parallel import ParallelError, run_jobs
 from graspall.dataset import (FORMAT_VERSION, DatasetError, atomic_write_bytes, atomic_write_json, check_writable,
                               complete_scenes, read_header, remove_stale_temporaries, split_of, write_manifest,
@@ -262,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", default="configs/dataset.yaml", help="YAML config (default: %(default)s)")
     ap.add_argument("--out", required=True, help="dataset folder to create or resume")
     ap.add_argument("--scenes", type=int, help="override dataset.scenes")
-    ap.add_argument("--seed", type=int, help="override dataset.seed")
+    ap.add_argument("--seed", type=seed_arg, help="override dataset.seed")
     ap.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)), help="processes (default: cores)")
     ap.add_argument("--ray-address", metavar="ADDR",
                     help="generate on a Ray cluster ('local' starts one here; needs the ray extra and a shared --out)")

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from graspall.config import ConfigError
+from graspall.config import ConfigError, check_seed
 
 ARCHITECTURES = ("graspall", "rgb", "early-fusion", "two-stream")
 PLC_MODES = ("learned", "none", "histogram-mean")  # "none": one fixed slot (ablation Model-1)
@@ -104,6 +104,7 @@ class ExperimentConfig:
         self.model.validate()
         if self.train.steps < 1 or self.train.batch_size < 1:
             raise ConfigError("train.steps and train.batch_size must be at least 1")
+        check_seed(self.train.seed, "train.seed")
         if not 0.2 <= self.train.crop_min <= 1.0:
             raise ConfigError(f"train.crop_min: {self.train.crop_min} must be in [0.2, 1] (a fraction of the frame side)")
         patch, size = self.train.patch, self.model.input_size

@@ -124,3 +124,22 @@ def test_a_bad_set_override_is_refused_naming_it(text, message):
     from sim.config import TrialConfig
     with pytest.raises(ConfigError, match=message):
         load_config(TrialConfig, "configs/sim_trials.yaml", [text])
+
+
+def test_a_negative_seed_is_refused_by_name_in_every_config_and_at_every_command_line(capsys):
+    """numpy's generators refuse a negative seed only where a stream is made, inside a worker: every seed is checked
+    before any work instead."""
+    from graspall.config import load_config
+    from graspall.model.config import ExperimentConfig
+    from run_sim import main as run_sim_main
+    from sim.config import TrialConfig, validate_trials
+    with pytest.raises(ConfigError, match=r"^seed: must be a non-negative integer"):
+        validate_trials(load_config(TrialConfig, "configs/sim_trials.yaml", ["seed=-5"]))
+    with pytest.raises(ConfigError, match=r"dataset\.seed"):
+        sim_config_from_dict({"dataset": {"seed": -1}})
+    with pytest.raises(ConfigError, match=r"train\.seed"):
+        load_config(ExperimentConfig, "configs/graspall.yaml", ["train.seed=-2"]).validate()
+    for main in (run_sim_main, generate_main):
+        with pytest.raises(SystemExit) as exit_:
+            main(["--seed", "-5", "--out", "/nonexistent/never"])
+        assert exit_.value.code == 2 and "'-5': a seed must be a non-negative integer" in capsys.readouterr().err
