@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from graspall.imaging import class_map
+
 IGNORE = 255
 
 
@@ -42,7 +44,7 @@ def apply_thresholds(confidence: np.ndarray, predicted: np.ndarray, thresholds: 
 def pseudo_labels(probabilities: np.ndarray, percentile: float = 66.0, cap: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
     """uint8 labels (N, H, W) with 255 where unsure, and the thresholds, from (N, C, H, W) probabilities."""
     confidence = probabilities.max(1)
-    predicted = probabilities.argmax(1)
+    predicted = class_map(probabilities, axis=1)
     thresholds = class_thresholds(confidence, predicted, probabilities.shape[1], percentile, cap)
     return apply_thresholds(confidence, predicted, thresholds), thresholds
 

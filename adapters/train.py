@@ -45,6 +45,7 @@ from graspall.config import ConfigError, load_config, to_dict
 from graspall.data import GroupArrays, load_groups
 from graspall.dataset import DatasetError, atomic_write_bytes, atomic_write_json
 from graspall.evaluate import LUMINANCE_BINS, bin_name, confusion, miou
+from graspall.imaging import class_map
 from graspall.model import CheckpointError, load_model, load_weights, read_checkpoint, save_checkpoint
 from graspall.model.config import ExperimentConfig
 from graspall.model.inputs import to_tensors
@@ -163,7 +164,7 @@ def evaluate_target(model: torch.nn.Module, cfg: ExperimentConfig, frames: list[
         for g in groups:
             logits = predict_logits(model, [f.rgb for f in g], [f.depth for f in g], cfg.model.input_size,
                                     cfg.model.depth_scale_m, depth_enhance)
-            for f, pred in zip(g, logits.argmax(1).numpy().astype(np.uint8)):
+            for f, pred in zip(g, class_map(logits, axis=1)):
                 valid = f.label != IGNORE
                 c = confusion(pred[valid], f.label[valid], k)
                 total += c

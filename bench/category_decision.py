@@ -28,6 +28,7 @@ from graspall import DEFAULT_CHECKPOINT
 from graspall.config import ConfigError
 from graspall.dataset import DatasetError, MiggDataset
 from graspall.grasp import Window, instance_class, instance_votes, plan_grasp
+from graspall.imaging import class_map
 from graspall.namer import Namer
 from graspall.hal import Observation
 from graspall.protocol import TrialProtocol, bin_label, bin_of, validate_protocol
@@ -104,7 +105,7 @@ def decisions(pred: np.ndarray, depth: np.ndarray, K: np.ndarray, protocol: Tria
 def averaged_vote(probabilities: list[np.ndarray], u: int, v: int, radius_px: float) -> int | None:
     """The garment vote at (u, v) (``instance_class``) on the argmax of class probability maps (C, H, W) averaged
     over models; None off garments."""
-    averaged = np.mean(probabilities, axis=0).argmax(0).astype(np.uint8)
+    averaged = class_map(np.mean(probabilities, axis=0))
     return instance_class(averaged, u, v, radius_px)
 
 

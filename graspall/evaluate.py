@@ -27,6 +27,7 @@ from graspall.config import ConfigError
 from graspall.dataset import DatasetError, MiggDataset, atomic_write_json
 from graspall.depth import enhance_depth
 from graspall.export import OnnxModel, load_predictor
+from graspall.imaging import class_map
 from graspall.model import CheckpointError, count_parameters
 from graspall.segmenter import predict_logits
 
@@ -135,7 +136,8 @@ def flops(model: torch.nn.Module, size: int) -> int:
 
 def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int = 50, turns: int = 1) -> dict:
     """Median time of a whole 256 x 256 frame (resize, depth encoding, network, mask upsampling) on the CPU,
-    with ``turns`` test-time turns averaged (the loop's ``protocol.segmentation_turns``)."""
+    with ``turns`` test-time turns averaged (the loop's ``protocol.segmentation_turns``); the class ids the loop
+    takes from the logits (``graspall.imaging.class_map``) cost about 2.5 ms more."""
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 256, (frame, frame, 3), dtype=np.uint8)
     depth = np.full((frame, frame), 1.8, np.float32)
@@ -179,7 +181,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str = "test", corr
 
     def run(rgbs, depths):
         logits = predict_logits(model, rgbs, depths, cfg.model.input_size, cfg.model.depth_scale_m, turns=turns)
-        return logits.argmax(1).numpy().astype(np.uint8)
+        return class_map(logits, axis=1)
 
     scene_total, scene_bins = [], []  # per scene: its confusion, overall and in each bin (for the intervals)
     for gi, group in enumerate(ds.groups()):

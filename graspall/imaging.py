@@ -58,3 +58,27 @@ def mm_to_depth(depth_mm: np.ndarray) -> np.ndarray:
     if depth_mm.dtype != np.uint16:
         raise ValueError(f"expected uint16 millimetres, got {depth_mm.dtype}")
     return depth_mm.astype(np.float32) / 1000.0
+
+
+def class_map(scores, axis: int = 0) -> np.ndarray:
+    """uint8 class ids from per-pixel class scores: the index of the highest score along ``axis`` (the
+    first of equals, as ``argmax`` takes it), for (K, H, W) or (B, K, H, W) logits or probabilities, a numpy
+    array or a CPU torch tensor.
+
+    The same ids as ``argmax`` (for scores without NaN), several times faster: an argmax over the class
+    axis of one 256 x 256 frame's ten logits took 11-17 ms in torch at 2 threads and 4.4 ms in numpy, this
+    running maximum over the classes 2.5 ms (``bench/results/class_map/``).
+    """
+    if hasattr(scores, "detach"):  # a torch tensor
+        scores = scores.detach().cpu().numpy()
+    scores = np.moveaxis(np.asarray(scores), axis, 0)
+    if not 1 <= scores.shape[0] <= 256:
+        raise ValueError(f"expected 1 to 256 classes along axis {axis}, got {scores.shape[0]}")
+    best = scores[0].copy()
+    ids = np.zeros(best.shape, np.uint8)
+    better = np.empty(best.shape, bool)
+    for c in range(1, scores.shape[0]):
+        np.greater(scores[c], best, out=better)  # strictly: an equal score keeps the lower class
+        np.copyto(ids, c, where=better)
+        np.maximum(best, scores[c], out=best)
+    return ids

@@ -15,6 +15,7 @@ import torch.nn.functional as F
 
 from graspall.grasp import Window
 from graspall.hal import Observation
+from graspall.imaging import class_map
 from graspall.model import CheckpointError
 from graspall.model.inputs import prepare, to_tensors
 
@@ -95,7 +96,7 @@ class ModelSegmenter:
 
     def mask(self, logits: torch.Tensor) -> np.ndarray:
         """The (H, W) loop class-id mask of ``logits``."""
-        return self.to_loop[logits.argmax(0).numpy()]
+        return self.to_loop[class_map(logits)]
 
     def loop_probabilities(self, logits: torch.Tensor) -> np.ndarray:
         """(L + 1, H, W) float32 class probabilities of ``logits`` indexed by loop class id (0 background; a loop

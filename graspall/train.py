@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from graspall.config import ConfigError, load_config, to_dict
 from graspall.data import GroupArrays, load_groups
+from graspall.imaging import class_map
 from graspall.model import build_model, load_weights, read_checkpoint, save_checkpoint
 from graspall.model.blocks import class_weights
 from graspall.model.config import ExperimentConfig
@@ -105,7 +106,7 @@ def validation_miou(model: torch.nn.Module, val: GroupArrays, batch: int = 32) -
     for i in range(0, len(pairs), batch):
         s, l = map(np.array, zip(*pairs[i:i + batch]))
         rgb, depth = to_tensors(val.rgb[s, l], val.depth[s])
-        pred = model(rgb, depth).argmax(1).numpy()
+        pred = class_map(model(rgb, depth), axis=1)
         for p, label in zip(pred, val.semantic[s]):
             total += confusion(p, label, k)
     model.train(was_training)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from graspall.imaging import depth_to_mm, grey_histogram, luminance, mm_to_depth
+from graspall.imaging import class_map, depth_to_mm, grey_histogram, luminance, mm_to_depth
 
 
 def test_luminance_is_the_mean_grey_level():
@@ -33,3 +33,17 @@ def test_depth_beyond_uint16_is_refused_not_clipped():
         depth_to_mm(np.array([70.0]))
     with pytest.raises(ValueError, match="expected uint16"):
         mm_to_depth(np.zeros(3, np.float32))
+
+
+def test_class_map_gives_argmax_ids_ties_to_the_lower_class_on_either_axis():
+    import torch
+    rng = np.random.default_rng(0)
+    frame = rng.normal(size=(10, 32, 48)).astype(np.float32)
+    assert np.array_equal(class_map(frame), frame.argmax(0)) and class_map(frame).dtype == np.uint8
+    batch = torch.from_numpy(rng.normal(size=(3, 7, 16, 16)).astype(np.float32))
+    assert np.array_equal(class_map(batch, axis=1), batch.argmax(1).numpy())
+    tied = np.zeros((5, 4, 4), np.float32)
+    tied[[2, 4]] = 1.0  # classes 2 and 4 share the highest score: the lower one wins, as argmax has it
+    assert (class_map(tied) == 2).all() and (class_map(np.zeros((3, 2, 2))) == 0).all()
+    with pytest.raises(ValueError, match="1 to 256 classes"):
+        class_map(np.zeros((300, 2, 2)))
