@@ -26,6 +26,7 @@ import numpy as np
 import zmq
 
 from bench.report import report
+from graspall.config import count_arg
 from graspall.hal import Observation, PickResult, PlaceResult
 from real.drivers import Driver
 
@@ -280,14 +281,16 @@ def bench_watchdog(reps: int, out: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.bridge", description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=200)
-    ap.add_argument("--fuzz", type=int, metavar="N", help="send N mutated messages to the sim twin instead")
-    ap.add_argument("--watchdog", type=int, metavar="R", help="measure the watchdog R times instead")
+    ap.add_argument("--frames", type=count_arg, default=200)
+    ap.add_argument("--fuzz", type=count_arg, metavar="N", help="send N mutated messages to the sim twin instead")
+    ap.add_argument("--watchdog", type=count_arg, metavar="R", help="measure the watchdog R times instead")
     ap.add_argument("--out", help="default bench/results/bridge.json (bridge_fuzz.json, bridge_watchdog.json)")
     args = ap.parse_args(argv)
-    if args.fuzz:
+    if args.fuzz is not None and args.watchdog is not None:
+        ap.error("--fuzz and --watchdog are two benchmarks: give one")
+    if args.fuzz is not None:
         return bench_fuzz(args.fuzz, args.out or "bench/results/bridge_fuzz.json")
-    if args.watchdog:
+    if args.watchdog is not None:
         return bench_watchdog(args.watchdog, args.out or "bench/results/bridge_watchdog.json")
     args.out = args.out or "bench/results/bridge.json"
     spawn = mp.get_context("spawn")

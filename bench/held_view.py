@@ -32,7 +32,7 @@ import numpy as np
 from bench.one_garment import one_garment_scene, oracle_pick
 from bench.report import figure_path, report
 from graspall import DEFAULT_CHECKPOINT
-from graspall.config import ConfigError, load_config, seed_arg
+from graspall.config import ConfigError, count_arg, load_config, seed_arg
 from graspall.parallel import run_jobs
 from graspall.trials import wilson_interval
 from sim.cell_views import free_camera_image
@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT, help="the overhead decision's model")
     ap.add_argument("--per-category", type=int, default=20, help="scenes per garment category")
     ap.add_argument("--seed", type=seed_arg, default=30_000, help="the scenes' seed (no other run uses it)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--workers", type=count_arg, default=os.cpu_count() or 1)
     ap.add_argument("--out", default=DEFAULT_OUT)
     ap.add_argument("--picture", help=f"the held garments' picture (default: {DEFAULT_PICTURE} with the default "
                                       "--out, else beside --out)")

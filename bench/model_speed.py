@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from bench.report import report
-from graspall.config import load_config
+from graspall.config import count_arg, load_config
 from graspall.evaluate import flops, frames_per_second
 from graspall.export import OnnxModel, export_model, session_options, with_fixed_batch
 from graspall.model import build_model, count_parameters
@@ -117,8 +117,8 @@ def onnx_part_times(path: str | Path, size: int, runs: int, threads: int) -> dic
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.model_speed", description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--runs", type=int, default=100)
+    ap.add_argument("--threads", type=count_arg, default=2)
+    ap.add_argument("--runs", type=count_arg, default=100)
     ap.add_argument("--parts", action="store_true", help="time each model's network part by part instead")
     ap.add_argument("--onnx-parts", action="store_true", help="the same, exported, from ONNX Runtime's profiler")
     ap.add_argument("--out", help="default: bench/results/model_speed.json, with --parts model_speed_parts.json, "

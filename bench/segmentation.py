@@ -12,19 +12,23 @@ goes beside that file instead).
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from bench.report import figure_path, line_plot, named_path, report, save_plot
+from graspall.config import ConfigError, count_arg, project_path
+from graspall.dataset import DatasetError, check_writable
 from graspall.evaluate import evaluate, interval_text
+from graspall.model import CheckpointError
 
 DEFAULT_OUT = "bench/results/segmentation.json"
 DEFAULT_PLOT = "docs/img/miou_vs_luminance.png"
 
 
 def default_checkpoints() -> dict[str, Path]:
-    found = {"graspall": Path("checkpoints/graspall.pt"), "graspall-paper": Path("checkpoints/graspall_paper.pt")}
+    found = {"graspall": project_path("checkpoints/graspall.pt"), "graspall-paper": project_path("checkpoints/graspall_paper.pt")}
     for name in ("rgb", "early_fusion", "two_stream"):
-        found[name.replace("_", "-")] = Path(f"checkpoints/baselines/{name}.pt")
+        found[name.replace("_", "-")] = project_path(f"checkpoints/baselines/{name}.pt")
     for path in sorted(Path("runs").glob("ablation_*/model.pt")):
         found[path.parent.name.replace("_", "-")] = path
     return {k: v for k, v in found.items() if v.is_file()}
@@ -75,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--split", default="all", help="split of --data (default: all; the cell's test set is one folder)")
     ap.add_argument("--no-corruptions", action="store_true", help="skip the corruption robustness runs")
     ap.add_argument("--checkpoint", action="append", type=named_path, metavar="NAME=PATH", help="evaluate these instead of the defaults")
-    ap.add_argument("--fps-runs", type=int, default=100)
+    ap.add_argument("--fps-runs", type=count_arg, default=100)
     ap.add_argument("--out", default=DEFAULT_OUT)
     ap.add_argument("--plot", help=f"the mIoU-against-luminance figure (default: {DEFAULT_PLOT} with the default "
                                    "--out, else beside --out)")
@@ -83,8 +87,16 @@ def main(argv: list[str] | None = None) -> int:
     checkpoints = dict(args.checkpoint) if args.checkpoint else default_checkpoints()
     if not checkpoints:
         ap.error("no checkpoints found; train them first (README, 'The model')")
-    results = {name: evaluate(path, args.data, args.split, not args.no_corruptions, fps_runs=args.fps_runs)[0]
-               for name, path in checkpoints.items()}
+    missing = [f"{name}={path}" for name, path in checkpoints.items() if not Path(path).is_file()]
+    try:
+        if missing:
+            raise CheckpointError(f"--checkpoint: no such file: {', '.join(missing)}")
+        check_writable(Path(args.out).parent, "--out")
+        results = {name: evaluate(path, args.data, args.split, not args.no_corruptions, fps_runs=args.fps_runs)[0]
+                   for name, path in checkpoints.items()}
+    except (CheckpointError, DatasetError, ConfigError, OSError) as exc:  # before any figure or JSON is written
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(table(results))
     plot(results, figure_path(args.plot, args.out, DEFAULT_OUT, DEFAULT_PLOT))
     report({"benchmark": "segmentation", "data": args.data, "split": args.split, "results": results}, args.out)

@@ -8,6 +8,7 @@ building, rendering (with the sensor model) and writing.
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -15,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from bench.report import report
-from graspall.config import seed_arg
+from graspall.config import ConfigError, count_arg, seed_arg
+from graspall.dataset import check_writable
 from sim.config import load_sim_config
 from sim.generate import generate
 
@@ -23,11 +25,16 @@ from sim.generate import generate
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.sim_speed", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/dataset.yaml")
-    ap.add_argument("--scenes", type=int, default=20)
+    ap.add_argument("--scenes", type=count_arg, default=20)
     ap.add_argument("--seed", type=seed_arg, default=1000, help="seed of the benchmark scenes (default: %(default)s)")
     ap.add_argument("--out", default="bench/results/sim_speed.json")
     args = ap.parse_args(argv)
-    cfg = load_sim_config(args.config)
+    try:
+        cfg = load_sim_config(args.config)
+        check_writable(Path(args.out).parent, "--out")
+    except (ConfigError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     cfg.dataset.scenes, cfg.dataset.seed = args.scenes, args.seed
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()

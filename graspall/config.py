@@ -45,6 +45,18 @@ def seed_arg(text: str) -> int:
     return seed
 
 
+def count_arg(text: str) -> int:
+    """An argparse type for a count (runs, frames, threads, scenes): a positive integer, refused at the command line
+    otherwise, so a benchmark never runs zero of something and dies on its empty median."""
+    try:
+        count = int(text)
+    except ValueError:
+        count = 0
+    if count < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a positive whole number")
+    return count
+
+
 def from_dict(cls: type[T], data: dict[str, Any] | None, where: str = "") -> T:
     """Build dataclass ``cls`` from ``data``, recursing into nested dataclass fields.
 

@@ -30,7 +30,7 @@ import zmq
 import zmq.auth
 from zmq.auth.thread import ThreadAuthenticator
 
-from graspall.config import ConfigError, seed_arg, to_dict
+from graspall.config import ConfigError, count_arg, seed_arg, to_dict
 from graspall.hal import RobotError, StoppedError, UnknownBasketError
 from real import protocol as P
 from real.config import BridgeConfig, load_bridge_config
@@ -403,8 +403,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keys", help="override server.keys (the server's key folder)")
     ap.add_argument("--insecure", action="store_true", help="plain TCP without CURVE (a warning is printed)")
     ap.add_argument("--realtime", action="store_true", help="sim driver: move at the real arm's pace")
-    ap.add_argument("--trials", type=int, help="sim driver: attempts per luminance bin and round (as run_sim.py)")
-    ap.add_argument("--rounds", type=int, help="sim driver: rounds (as run_sim.py)")
+    ap.add_argument("--trials", type=count_arg, help="sim driver: attempts per luminance bin and round (as run_sim.py)")
+    ap.add_argument("--rounds", type=count_arg, help="sim driver: rounds (as run_sim.py)")
     ap.add_argument("--seed", type=seed_arg, help="sim driver: trial seed (as run_sim.py)")
     ap.add_argument("--log", help="override server.log")
     args = ap.parse_args(argv)
