@@ -34,27 +34,24 @@ def check_seed(seed: int, key: str) -> None:
             f"must be a non-negative integer (a random stream's seed), got {seed!r}")
 
 
-def seed_arg(text: str) -> int:
-    """An argparse type for every ``--seed``: a non-negative integer, refused at the command line otherwise."""
-    try:
-        seed = int(text)
-    except ValueError:
-        seed = -1
-    if seed < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: a seed must be a non-negative integer")
-    return seed
+def _whole_number_at_least(minimum: int, expected: str) -> typing.Callable[[str], int]:
+    """An argparse type: a whole number of at least ``minimum``, refused at the command line (``expected`` says
+    what was wanted) before the command does any work."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = minimum - 1
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r}: {expected}")
+        return value
+    return parse
 
 
-def count_arg(text: str) -> int:
-    """An argparse type for a count (runs, frames, threads, scenes): a positive integer, refused at the command line
-    otherwise, so a benchmark never runs zero of something and dies on its empty median."""
-    try:
-        count = int(text)
-    except ValueError:
-        count = 0
-    if count < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a positive whole number")
-    return count
+# Every --seed (numpy's generators refuse a negative one, inside a worker), and every count of runs, frames, threads,
+# scenes or workers (a benchmark of zero runs dies on its empty median; a 0 must not fall back to a default).
+seed_arg = _whole_number_at_least(0, "a seed must be a non-negative integer")
+count_arg = _whole_number_at_least(1, "expected a positive whole number")
 
 
 def from_dict(cls: type[T], data: dict[str, Any] | None, where: str = "") -> T:
