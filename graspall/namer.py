@@ -36,8 +36,8 @@ from torch import nn
 from torch.nn import functional as F
 from tqdm import tqdm
 
-from graspall.config import ConfigError, check_seed, from_dict, load_config, project_path, require
-from graspall.dataset import MiggDataset
+from graspall.config import ConfigError, check_seed, count_arg, from_dict, load_config, project_path, require
+from graspall.dataset import DatasetError, MiggDataset
 from graspall.grasp import garment_region
 from graspall.hal import Observation
 from graspall.model import CheckpointError, load_weights, read_checkpoint, save_checkpoint
@@ -406,7 +406,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--val", default="data/cell_val", help="validation dataset folder (chooses the epoch)")
     ap.add_argument("--out", default="runs/namer")
     ap.add_argument("--epochs", type=int, help="override the config's epochs")
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=count_arg, default=2)
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -416,7 +416,7 @@ def main(argv: list[str] | None = None) -> int:
             cfg.epochs = args.epochs
         cfg.validate()
         best = train(cfg, args.data, args.val, Path(args.out), args.quiet)
-    except (ConfigError, CheckpointError) as exc:
+    except (ConfigError, CheckpointError, DatasetError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"best epoch {best['epoch']}: validation accuracy {best['accuracy']} -> {Path(args.out) / 'model.pt'}")

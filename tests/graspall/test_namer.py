@@ -136,3 +136,10 @@ def test_the_loop_places_by_the_namers_call_and_tells_it_the_protocols_turns():
     voted = GraspLoop(Cell(), Seg(), ["top", "sock", "hat"], TrialProtocol(segmentation_turns=4), 1).run()
     named = GraspLoop(Cell(), Seg(), ["top", "sock", "hat"], TrialProtocol(segmentation_turns=4), 1, namer).run()
     assert voted[0].basket == "hat" and named[0].basket == "sock" and namer.calls == [4]
+
+
+def test_the_training_command_names_a_missing_dataset_and_writes_nothing(tmp_path, capsys):
+    from graspall.namer import main
+    out = tmp_path / "run"  # made first, so an unwritable --out fails before the crops are cut
+    assert main(["--data", str(tmp_path / "nowhere"), "--val", str(tmp_path / "nowhere"), "--out", str(out)]) == 2
+    assert "nowhere is not a dataset folder" in capsys.readouterr().err and not list(out.iterdir())
