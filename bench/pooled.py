@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from bench.report import report
+from graspall.config import config_differences
 from graspall.dataset import check_writable
 from graspall.trials import wilson_interval
 
@@ -39,20 +40,6 @@ def load_summary(path: str | Path) -> dict:
     return {**summary, "source": str(file)}
 
 
-def first_difference(a, b, prefix: str = "") -> str | None:
-    """The first key path (``section.key``) where two config dicts differ, or None."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        for key in sorted(set(a) | set(b)):
-            where = f"{prefix}.{key}" if prefix else key
-            if key not in a or key not in b:
-                return where
-            found = first_difference(a[key], b[key], where)
-            if found:
-                return found
-        return None
-    return None if a == b else (prefix or "(the config)")
-
-
 def check_poolable(summaries: list[dict]) -> None:
     """Refuse runs that differ in anything but the seed, or that repeat a seed."""
     if not summaries:
@@ -68,9 +55,9 @@ def check_poolable(summaries: list[dict]) -> None:
         if s["perception"] != first["perception"]:
             raise PoolError(f"{s['source']}: perception {s['perception']!r}, but {first['source']} has "
                             f"{first['perception']!r}; pool runs of one perception")
-        key = first_difference(bare(first), bare(s))
-        if key:
-            raise PoolError(f"{s['source']}: config key {key} differs from {first['source']}'s; "
+        differences = config_differences(bare(first), bare(s))
+        if differences:
+            raise PoolError(f"{s['source']}: config key {differences[0][0]} differs from {first['source']}'s; "
                             "pool runs of one cell and protocol (only the seed may differ)")
 
 

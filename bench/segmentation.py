@@ -88,9 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     if not checkpoints:
         ap.error("no checkpoints found; train them first (README, 'The model')")
     missing = [f"{name}={path}" for name, path in checkpoints.items() if not Path(path).is_file()]
+    if missing:  # before any checkpoint is scored
+        print(f"error: --checkpoint: no such file: {', '.join(missing)}", file=sys.stderr)
+        return 2
     try:
-        if missing:
-            raise CheckpointError(f"--checkpoint: no such file: {', '.join(missing)}")
         check_writable(Path(args.out).parent, "--out")
         results = {name: evaluate(path, args.data, args.split, not args.no_corruptions, fps_runs=args.fps_runs)[0]
                    for name, path in checkpoints.items()}

@@ -54,6 +54,20 @@ seed_arg = _whole_number_at_least(0, "a seed must be a non-negative integer")
 count_arg = _whole_number_at_least(1, "expected a positive whole number")
 
 
+def config_differences(a: dict, b: dict, prefix: str = "") -> list[tuple[str, Any, Any]]:
+    """Every leaf where two plain config mappings differ, as (dotted key path, value in ``a``, value in ``b``), in
+    sorted key order (a key missing on one side reads as None): what a resumed run, a dataset folder or a pool of
+    runs names when its configs disagree."""
+    out: list[tuple[str, Any, Any]] = []
+    for key in sorted(set(a) | set(b)):
+        va, vb = a.get(key), b.get(key)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += config_differences(va, vb, f"{prefix}{key}.")
+        elif va != vb:
+            out.append((f"{prefix}{key}", va, vb))
+    return out
+
+
 def from_dict(cls: type[T], data: dict[str, Any] | None, where: str = "") -> T:
     """Build dataclass ``cls`` from ``data``, recursing into nested dataclass fields.
 

@@ -23,7 +23,7 @@ import torch
 import yaml
 from tqdm import tqdm
 
-from graspall.config import ConfigError, load_config, to_dict
+from graspall.config import ConfigError, config_differences, load_config, to_dict
 from graspall.data import GroupArrays, load_groups
 from graspall.imaging import class_map
 from graspall.model import build_model, load_weights, read_checkpoint, save_checkpoint
@@ -40,25 +40,13 @@ def learning_rate(step: int, cfg: ExperimentConfig) -> float:
     return cfg.train.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * progress)))
 
 
-def _differences(a: dict, b: dict, prefix: str = "") -> list[str]:
-    keys = sorted(set(a) | set(b))
-    out = []
-    for k in keys:
-        va, vb = a.get(k), b.get(k)
-        if isinstance(va, dict) and isinstance(vb, dict):
-            out += _differences(va, vb, f"{prefix}{k}.")
-        elif va != vb:
-            out.append(f"{prefix}{k}: {va!r} in the run, {vb!r} now")
-    return out
-
-
 def prepare_run(out: Path, cfg: Any) -> None:
     """Write the run's config (a dataclass config or a plain mapping), or check that a resumed run has the same one."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / "config.yaml"
     current = cfg if isinstance(cfg, dict) else to_dict(cfg)
     if path.exists():
-        diff = _differences(yaml.safe_load(path.read_text()), current)
+        diff = [f"{k}: {va!r} in the run, {vb!r} now" for k, va, vb in config_differences(yaml.safe_load(path.read_text()), current)]
         if diff:
             raise ConfigError(f"{out} holds a run with another config ({'; '.join(diff[:3])}); "
                               "use a new --out or the run's own config")

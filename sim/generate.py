@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from graspall.config import ConfigError, seed_arg, to_dict
+from graspall.config import ConfigError, config_differences, seed_arg, to_dict
 from graspall.parallel import ParallelError, run_jobs
 from graspall.dataset import (FORMAT_VERSION, DatasetError, atomic_write_bytes, atomic_write_json, check_writable,
                               complete_scenes, read_header, remove_stale_temporaries, split_of, write_manifest,
@@ -51,17 +51,6 @@ def config_fingerprint(cfg: SimConfig) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def _config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
-    out = []
-    for key in sorted(set(a) | set(b)):
-        va, vb = a.get(key), b.get(key)
-        if isinstance(va, dict) and isinstance(vb, dict):
-            out += _config_diff(va, vb, f"{prefix}{key}.")
-        elif va != vb and (prefix.rstrip("."), key) not in _NOT_FINGERPRINTED:
-            out.append(f"{prefix}{key}: {va!r} -> {vb!r}")
-    return out
-
-
 def prepare_folder(out: Path, cfg: SimConfig, allow_mixed: bool) -> str:
     """Create or check the dataset folder; returns the config fingerprint. No scene work happens here."""
     fp = config_fingerprint(cfg)
@@ -75,7 +64,8 @@ def prepare_folder(out: Path, cfg: SimConfig, allow_mixed: bool) -> str:
         if fp not in header["configs"]:
             if not allow_mixed:
                 old = yaml.safe_load((out / "configs" / f"{header['configs'][-1]}.yaml").read_text())
-                diff = "; ".join(_config_diff(old, config_record(cfg))[:6])
+                diff = "; ".join([f"{k}: {va!r} -> {vb!r}" for k, va, vb in config_differences(old, config_record(cfg))
+                                  if tuple(k.rsplit(".", 1)) not in _NOT_FINGERPRINTED][:6])
                 raise DatasetError(f"{out} was made with a different config ({diff}); use another --out, "
                                    "or pass --allow-mixed-configs to add scenes made with this one")
             if list(cfg.scene.categories) != header["categories"]:
