@@ -3,7 +3,8 @@
 ``python -m bench.model_speed [--threads 2] [--runs 100]`` builds every architecture from its
 shipped config (weights do not change the cost, so no training is needed), times the whole
 frame path the grasp loop uses (resize, depth encoding, network, mask upsampling) in torch
-and, exported (``graspall.export``), in ONNX Runtime, in the same run and thread count, and
+and, exported (``graspall.export``), in ONNX Runtime, in the same run and thread count, every model
+and runtime timed a few frames at a time in turn (interleaved, so the machine's drift is shared), and
 prints and saves bench/results/model_speed.json (``onnxruntime`` and ``torch_over_onnxruntime``
 per model, and ``torch_turns`` and ``onnxruntime_turns``: one look of the grasp loop, the frame in
 the protocol's test-time turns as one batch; needs the deploy extra). ``--parts`` instead times each
@@ -28,7 +29,7 @@ import torch
 
 from bench.report import report
 from graspall.config import count_arg, load_config
-from graspall.evaluate import flops, frames_per_second
+from graspall.evaluate import flops, frame_timer, frame_times_summary
 from graspall.export import OnnxModel, export_model, session_options, with_fixed_batch
 from graspall.model import build_model, count_parameters
 from graspall.model.config import ExperimentConfig
@@ -115,6 +116,26 @@ def onnx_part_times(path: str | Path, size: int, runs: int, threads: int) -> dic
             "(all kernels)": round(float(np.median([sum(t.values()) for t in parts])), 3) if frames else 0.0}
 
 
+INTERLEAVE_BLOCK = 5  # frames timed in a row before the next model's turn
+
+
+def interleaved_times(timers: dict, runs: int, block: int = INTERLEAVE_BLOCK) -> dict[object, list[float]]:
+    """Seconds of ``runs`` frames of every timer (``graspall.evaluate.frame_timer``), taken in turn ``block`` frames
+    at a time with the order rotated every round, so a machine that slows down or speeds up during the bench
+    slows every model alike instead of the ones timed then; five frames of each first, left out, warm up."""
+    keys = list(timers)
+    for key in keys:
+        for _ in range(5):
+            timers[key]()
+    times: dict[object, list[float]] = {key: [] for key in keys}
+    rounds = -(-runs // block)
+    for r in range(rounds):
+        for key in keys[r % len(keys):] + keys[:r % len(keys)]:
+            for _ in range(min(block, runs - len(times[key]))):
+                times[key].append(timers[key]())
+    return times
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.model_speed", description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=count_arg, default=2)
@@ -149,26 +170,33 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     args.out = args.out or "bench/results/model_speed.json"
     turns = TrialProtocol().segmentation_turns
-    models = {}
+    models, timers = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, path in CONFIGS.items():
             cfg = load_config(ExperimentConfig, path).validate()
             model = build_model(cfg.model).eval()
             models[name] = {"config": path, "parameters": count_parameters(model),
                             "gflops": round(flops(model, cfg.model.input_size) / 1e9, 3),
-                            "input_size": cfg.model.input_size,
-                            **frames_per_second(model, cfg, runs=args.runs)}
+                            "input_size": cfg.model.input_size}
             exported = OnnxModel(export_model(model, cfg, [], Path(tmp) / f"{name}.onnx"), threads=args.threads)
-            ort = frames_per_second(exported, cfg, runs=args.runs)
-            models[name]["onnxruntime"] = ort
-            models[name]["torch_over_onnxruntime"] = round(models[name]["median_ms"] / ort["median_ms"], 2)
             # The grasp loop's look: the frame in the protocol's test-time turns, one batch.
-            models[name]["torch_turns"] = frames_per_second(model, cfg, runs=args.runs, turns=turns)
-            models[name]["onnxruntime_turns"] = frames_per_second(exported, cfg, runs=args.runs, turns=turns)
-            print(f"{name}: torch {models[name]['median_ms']} ms, onnxruntime {ort['median_ms']} ms; with {turns} "
-                  f"turns {models[name]['torch_turns']['median_ms']} and "
-                  f"{models[name]['onnxruntime_turns']['median_ms']} ms", flush=True)
-    report({"benchmark": "model_speed", "frame": 256, "models": models}, args.out)
+            for runtime, net in (("torch", model), ("onnxruntime", exported)):
+                timers[(name, runtime, 1)] = frame_timer(net, cfg)
+                timers[(name, runtime, turns)] = frame_timer(net, cfg, turns=turns)
+        times = interleaved_times(timers, args.runs)
+    for (name, runtime, n), t in times.items():
+        summary = frame_times_summary(t)
+        if runtime == "torch" and n == 1:
+            models[name].update(summary)
+        else:
+            models[name][runtime if n == 1 else f"{runtime}_turns"] = summary
+    for name, m in models.items():
+        m["torch_over_onnxruntime"] = round(m["median_ms"] / m["onnxruntime"]["median_ms"], 2)
+        print(f"{name}: torch {m['median_ms']} ms, onnxruntime {m['onnxruntime']['median_ms']} ms; with {turns} "
+              f"turns {m['torch_turns']['median_ms']} and {m['onnxruntime_turns']['median_ms']} ms", flush=True)
+    report({"benchmark": "model_speed", "frame": 256, "design": f"interleaved: {INTERLEAVE_BLOCK} frames of each "
+            "model, runtime and turn count in turn, the order rotated every round, until each has --runs frames; "
+            "5 frames of each first as warm-up", "runs": args.runs, "models": models}, args.out)
     return 0
 
 

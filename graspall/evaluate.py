@@ -17,6 +17,7 @@ import argparse
 import statistics
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import cv2
@@ -134,22 +135,34 @@ def flops(model: torch.nn.Module, size: int) -> int:
     return int(counter.get_total_flops())
 
 
-def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int = 50, turns: int = 1) -> dict:
-    """Median time of a whole 256 x 256 frame (resize, depth encoding, network, mask upsampling) on the CPU,
-    with ``turns`` test-time turns averaged (the loop's ``protocol.segmentation_turns``); the class ids the loop
-    takes from the logits (``graspall.imaging.class_map``) cost about 2.5 ms more."""
+def frame_timer(model: torch.nn.Module, cfg, frame: int = 256, turns: int = 1) -> Callable[[], float]:
+    """A function that runs one whole ``frame`` x ``frame`` RGB-D frame through ``model`` (resize, depth encoding,
+    network, mask upsampling; ``turns`` test-time turns averaged, as the loop's ``protocol.segmentation_turns``)
+    and returns its seconds; the class ids the loop takes from the logits (``graspall.imaging.class_map``)
+    cost about 2.5 ms more."""
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 256, (frame, frame, 3), dtype=np.uint8)
     depth = np.full((frame, frame), 1.8, np.float32)
-    times = []
-    for i in range(runs + 5):
+
+    def one_frame() -> float:
         t = time.perf_counter()
         predict_logits(model, [rgb], [depth], cfg.model.input_size, cfg.model.depth_scale_m, turns=turns)
-        if i >= 5:
-            times.append(time.perf_counter() - t)
+        return time.perf_counter() - t
+    return one_frame
+
+
+def frame_times_summary(times: Sequence[float], frame: int = 256) -> dict:
+    """Median, 90th percentile (ms) and frames per second of per-frame ``times`` (s)."""
     ms = statistics.median(times) * 1000
     return {"frame": frame, "threads": torch.get_num_threads(), "median_ms": round(ms, 2),
             "p90_ms": round(float(np.percentile(times, 90)) * 1000, 2), "fps": round(1000 / ms, 1)}
+
+
+def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int = 50, turns: int = 1) -> dict:
+    """``frame_times_summary`` of ``runs`` frames timed by ``frame_timer``, after five left out as warm-up."""
+    one_frame = frame_timer(model, cfg, frame, turns)
+    times = [one_frame() for _ in range(runs + 5)][5:]
+    return frame_times_summary(times, frame)
 
 
 # --- evaluation ------------------------------------------------------------------------------------

@@ -1,8 +1,8 @@
-"""bench.model_speed --parts and --onnx-parts: every part that runs at inference is timed, in torch (the model left
-unhooked) and in ONNX Runtime."""
+"""bench.model_speed: models timed in turn, so the machine's drift is shared; --parts and --onnx-parts: every part that
+runs at inference is timed, in torch (the model left unhooked) and in ONNX Runtime."""
 from __future__ import annotations
 
-from bench.model_speed import CONFIGS, onnx_part_times, part_times
+from bench.model_speed import CONFIGS, interleaved_times, onnx_part_times, part_times
 from graspall.config import load_config
 from graspall.model import build_model
 from graspall.model.config import ExperimentConfig
@@ -30,3 +30,22 @@ def test_onnx_runtime_times_the_exported_graphs_parts_and_leaves_the_training_on
     assert not {"align_encoder", "align_decoder", "edge_decoder"} & set(times["parts"])  # not in the graph
     assert "Conv" in times["operators"] and all(v >= 0 for v in times["parts"].values())
     assert times["(all kernels)"] > 0
+
+
+def test_every_model_gets_its_frames_in_turn_and_a_slow_spell_of_the_machine_is_shared():
+    calls = []
+    clock = {"t": 0}
+
+    def timer(name):
+        def one_frame() -> float:
+            calls.append(name)
+            clock["t"] += 1
+            return 1.0 if 40 <= clock["t"] < 60 else 0.01  # the machine slows down for a while
+        return one_frame
+    times = interleaved_times({"a": timer("a"), "b": timer("b"), "c": timer("c")}, runs=12, block=5)
+    assert {k: len(v) for k, v in times.items()} == {"a": 12, "b": 12, "c": 12}
+    assert len(calls) == 3 * 5 + 3 * 12  # five warm-up frames of each, left out
+    timed = calls[15:]
+    assert timed[:5] == ["a"] * 5 and timed[5:10] == ["b"] * 5 and timed[15:20] == ["b"] * 5  # rotated
+    slow = {k: sum(t == 1.0 for t in v) for k, v in times.items()}
+    assert max(slow.values()) - min(slow.values()) <= 5  # no model takes the whole slow spell alone
