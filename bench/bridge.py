@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,6 +28,7 @@ import zmq
 
 from bench.report import report
 from graspall.config import count_arg
+from graspall.dataset import check_writable
 from graspall.hal import Observation, PickResult, PlaceResult
 from real.drivers import Driver
 
@@ -288,11 +290,18 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.fuzz is not None and args.watchdog is not None:
         ap.error("--fuzz and --watchdog are two benchmarks: give one")
+    args.out = args.out or ("bench/results/bridge_fuzz.json" if args.fuzz is not None else
+                            "bench/results/bridge_watchdog.json" if args.watchdog is not None else
+                            "bench/results/bridge.json")
+    try:
+        check_writable(Path(args.out).parent, "--out")  # before the messages are sent
+    except OSError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if args.fuzz is not None:
-        return bench_fuzz(args.fuzz, args.out or "bench/results/bridge_fuzz.json")
+        return bench_fuzz(args.fuzz, args.out)
     if args.watchdog is not None:
-        return bench_watchdog(args.watchdog, args.out or "bench/results/bridge_watchdog.json")
-    args.out = args.out or "bench/results/bridge.json"
+        return bench_watchdog(args.watchdog, args.out)
     spawn = mp.get_context("spawn")
     results = []
     with tempfile.TemporaryDirectory() as tmp:

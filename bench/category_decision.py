@@ -19,14 +19,15 @@ from __future__ import annotations
 import argparse
 import sys
 from dataclasses import replace
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from bench.report import report
 from graspall import DEFAULT_CHECKPOINT
-from graspall.config import ConfigError
-from graspall.dataset import DatasetError, MiggDataset
+from graspall.config import ConfigError, count_arg
+from graspall.dataset import DatasetError, MiggDataset, check_writable
 from graspall.grasp import Window, instance_class, instance_votes, plan_grasp
 from graspall.imaging import class_map
 from graspall.namer import Namer
@@ -115,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", default="data/cell_val", help="dataset folder (default: the cell's validation set)")
     ap.add_argument("--every", type=int, default=1, help="only every k-th scene of --data, the first kept (e.g. "
                                                           "--data data/cell --every 19: 100 of the training scenes)")
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=count_arg, default=2)
     ap.add_argument("--turns", type=int, help="test-time turns of the segmentation (default: the protocol's, "
                                                f"{TrialProtocol().segmentation_turns})")
     ap.add_argument("--namer", help="also score the garment namer of this checkpoint (python -m graspall.namer)")
@@ -126,6 +127,11 @@ def main(argv: list[str] | None = None) -> int:
                                                                    "three more windows a frame)")
     ap.add_argument("--out", default="bench/results/category_decision.json")
     args = ap.parse_args(argv)
+    try:
+        check_writable(Path(args.out).parent, "--out")  # before the looks are scored
+    except OSError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     segmenter = ModelSegmenter(args.checkpoint, threads=args.threads)
     namer = Namer(args.namer, class_names=segmenter.categories) if args.namer else None
     others = [ModelSegmenter(c, class_names=segmenter.categories, threads=args.threads) for c in args.average]

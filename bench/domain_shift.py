@@ -18,8 +18,8 @@ import sys
 from pathlib import Path
 
 from bench.report import report
-from graspall.config import ConfigError, seed_arg
-from graspall.dataset import DatasetError
+from graspall.config import ConfigError, count_arg, seed_arg
+from graspall.dataset import DatasetError, check_writable
 from graspall.evaluate import evaluate
 from graspall.model import CheckpointError
 from sim.config import SimConfig, load_sim_config, validate
@@ -52,11 +52,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--real-like", default="configs/dataset_real_like.yaml")
     ap.add_argument("--scenes", type=int, default=16)
     ap.add_argument("--seed", type=seed_arg, default=8)
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--workers", type=count_arg, default=os.cpu_count() or 1)
     ap.add_argument("--data", default="runs/domain_shift", help="folder for the generated datasets")
     ap.add_argument("--out", default="bench/results/domain_shift.json")
     args = ap.parse_args(argv)
     try:
+        check_writable(Path(args.out).parent, "--out")  # before the datasets are made and scored
         base, real_like = load_sim_config(args.training), load_sim_config(args.real_like)
         if args.scenes < 1:
             raise ConfigError(f"--scenes: must be at least 1, got {args.scenes}")

@@ -10,10 +10,12 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from graspall.config import ConfigError, load_config, seed_arg
+from graspall.config import ConfigError, count_arg, load_config, seed_arg
+from graspall.dataset import check_writable
 from bench.report import report
 from graspall.trials import summarise
 from sim.run import run_trials
@@ -24,17 +26,18 @@ from sim.trials import preflight
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.grasp_speed", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/sim_trials.yaml")
-    ap.add_argument("--trials", type=int, default=4, help="attempts per luminance bin (one round)")
+    ap.add_argument("--trials", type=count_arg, default=4, help="attempts per luminance bin (one round)")
     ap.add_argument("--seed", type=seed_arg, default=20_000)
     ap.add_argument("--out", default="bench/results/grasp_speed.json")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="override a key of --config for this run (as run_sim.py --set), e.g. to time another cloth")
     args = ap.parse_args(argv)
     try:
+        check_writable(Path(args.out).parent, "--out")  # before the trials: their timings must have somewhere to go
         cfg = load_config(TrialConfig, args.config, args.set)
         cfg.protocol.trials, cfg.protocol.rounds, cfg.seed = args.trials, 1, args.seed
         preflight(validate_trials(cfg))
-    except ConfigError as exc:
+    except (ConfigError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()

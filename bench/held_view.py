@@ -33,6 +33,7 @@ from bench.one_garment import one_garment_scene, oracle_pick
 from bench.report import figure_path, report
 from graspall import DEFAULT_CHECKPOINT
 from graspall.config import ConfigError, count_arg, load_config, seed_arg
+from graspall.dataset import check_writable
 from graspall.parallel import run_jobs
 from graspall.trials import wilson_interval
 from sim.cell_views import free_camera_image
@@ -141,9 +142,11 @@ def main(argv: list[str] | None = None) -> int:
                                       "--out, else beside --out)")
     args = ap.parse_args(argv)
     try:
+        check_writable(Path(args.out).parent, "--out")  # before the scenes: the results must have somewhere to go
+        check_writable(figure_path(args.picture, args.out, DEFAULT_OUT, DEFAULT_PICTURE).parent, "--picture")
         cfg = validate_trials(load_config(TrialConfig, args.config))
         preflight(cfg)
-    except ConfigError as exc:
+    except (ConfigError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.per_category < 2:

@@ -32,8 +32,8 @@ import numpy as np
 from tqdm import tqdm
 
 from bench.report import line_plot, save_plot
-from graspall.config import ConfigError, check_seed, load_config, project_path, require, to_dict
-from graspall.dataset import DatasetError, atomic_write_bytes, atomic_write_json
+from graspall.config import ConfigError, check_seed, count_arg, load_config, project_path, require, to_dict
+from graspall.dataset import DatasetError, atomic_write_bytes, atomic_write_json, check_writable
 from graspall.grasp import STRATEGIES
 from graspall.parallel import ParallelError, run_jobs
 from graspall.protocol import bin_label
@@ -448,11 +448,20 @@ def scene_figure(cfg: BenchmarkConfig, path: Path) -> list[float]:
         tw.close()
 
 
-def update_readme(readme: Path, section: str) -> None:
-    """Replace the text between the benchmark markers (the README's results section) with ``section``."""
-    text = readme.read_text()
+def readme_text(readme: Path) -> str:
+    """The README's text, checked to hold the benchmark markers the report goes between (ConfigError if not)."""
+    try:
+        text = readme.read_text()
+    except OSError as exc:
+        raise ConfigError(f"--readme {readme}: cannot read it: {exc.strerror or exc}") from None
     if README_START not in text or README_END not in text:
         raise ConfigError(f"{readme}: no '{README_START}' ... '{README_END}' markers to put the report between")
+    return text
+
+
+def update_readme(readme: Path, section: str) -> None:
+    """Replace the text between the benchmark markers (the README's results section) with ``section``."""
+    text = readme_text(readme)
     head, rest = text.split(README_START, 1)
     _, tail = rest.split(README_END, 1)
     atomic_write_bytes(readme, (head + README_START + "\n" + section + README_END + tail).encode())
@@ -462,7 +471,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.illumination", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/benchmark.yaml")
     ap.add_argument("--out", default="runs/benchmark", help="trial results (resumable), report.md, report.json")
-    ap.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1), help="local processes (default: cores)")
+    ap.add_argument("--workers", type=count_arg, default=max(1, os.cpu_count() or 1), help="local processes (default: cores)")
     ap.add_argument("--ray-address", metavar="ADDR", help="run the trials on a Ray cluster ('local' starts one here)")
     ap.add_argument("--json", default="bench/results/illumination.json", help="the JSON report's copy for the README")
     ap.add_argument("--img", default="docs/img", help="where the plots and the scene figure go")
@@ -471,15 +480,19 @@ def main(argv: list[str] | None = None) -> int:
     out, img = Path(args.out), Path(args.img)
     t0 = time.time()
     try:
-        if args.workers < 1:
-            raise ConfigError(f"--workers must be a positive count, got {args.workers}")
+        # Before the trials: the hour's results, figures and report must all have somewhere to go.
+        for folder, option in ((out, "--out"), (img, "--img"), (Path(args.json).parent, "--json")):
+            check_writable(folder, option)
+        if args.readme:
+            readme_text(Path(args.readme))
+            check_writable(Path(args.readme).parent, "--readme")
         cfg = load_benchmark(args.config)
         run_all_trials(cfg, out, args.workers, args.ray_address)
         rows, trial_wall = load_rows(cfg, out)
         seg = segmentation(cfg, out)
         summary = summarise_all(cfg, rows, seg)
         summary["figure_luminance"] = scene_figure(cfg, img / "benchmark_scene.png")
-    except (ConfigError, DatasetError, ParallelError) as exc:
+    except (ConfigError, DatasetError, ParallelError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     plot_lines(summary, img / "benchmark_success.png", "success")

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import time
 from collections import defaultdict
@@ -29,6 +30,7 @@ import torch
 
 from bench.report import report
 from graspall.config import count_arg, load_config
+from graspall.dataset import check_writable
 from graspall.evaluate import flops, frame_timer, frame_times_summary
 from graspall.export import OnnxModel, export_model, session_options, with_fixed_batch
 from graspall.model import build_model, count_parameters
@@ -145,6 +147,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", help="default: bench/results/model_speed.json, with --parts model_speed_parts.json, "
                                   "with --onnx-parts model_speed_onnx_parts.json")
     args = ap.parse_args(argv)
+    default = ("bench/results/model_speed_parts.json" if args.parts else
+               "bench/results/model_speed_onnx_parts.json" if args.onnx_parts else "bench/results/model_speed.json")
+    args.out = args.out or default
+    try:
+        check_writable(Path(args.out).parent, "--out")  # before the minutes of timing
+    except OSError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     if args.parts:
@@ -154,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
             parts[name] = part_times(build_model(cfg.model).eval(), cfg.model.input_size, args.runs)
             print(f"{name}: " + ", ".join(f"{k} {v}" for k, v in parts[name].items()), flush=True)
         report({"benchmark": "model_speed_parts", "threads": args.threads, "runs": args.runs,
-                "milliseconds": parts}, args.out or "bench/results/model_speed_parts.json")
+                "milliseconds": parts}, args.out)
         return 0
     if args.onnx_parts:
         parts = {}
@@ -166,9 +176,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{name}: all kernels {parts[name]['(all kernels)']} ms; "
                       + ", ".join(f"{k} {v}" for k, v in parts[name]["parts"].items()), flush=True)
         report({"benchmark": "model_speed_onnx_parts", "threads": args.threads, "runs": args.runs,
-                "milliseconds": parts}, args.out or "bench/results/model_speed_onnx_parts.json")
+                "milliseconds": parts}, args.out)
         return 0
-    args.out = args.out or "bench/results/model_speed.json"
     turns = TrialProtocol().segmentation_turns
     models, timers = {}, {}
     with tempfile.TemporaryDirectory() as tmp:

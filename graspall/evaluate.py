@@ -24,8 +24,8 @@ import cv2
 import numpy as np
 import torch
 
-from graspall.config import ConfigError
-from graspall.dataset import DatasetError, MiggDataset, atomic_write_json
+from graspall.config import ConfigError, count_arg
+from graspall.dataset import DatasetError, MiggDataset, atomic_write_json, check_writable
 from graspall.depth import enhance_depth
 from graspall.export import OnnxModel, load_predictor
 from graspall.imaging import class_map
@@ -370,8 +370,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--split", default="test", choices=["test", "train", "all"])
     p.add_argument("--out", help="output folder (default runs/eval/<checkpoint name>_<split>)")
     p.add_argument("--no-corruptions", action="store_true", help="skip the corruption robustness runs")
-    p.add_argument("--fps-runs", type=int, default=50, help="timed frames for the CPU speed figure")
-    p.add_argument("--threads", type=int, default=2, help="torch CPU threads (the speed figure depends on it)")
+    p.add_argument("--fps-runs", type=count_arg, default=50, help="timed frames for the CPU speed figure")
+    p.add_argument("--threads", type=count_arg, default=2, help="torch CPU threads (the speed figure depends on it)")
     p.add_argument("--turns", type=int, default=1, help="average each frame's segmentation over this many of its "
                                                         "eight right-angle turns and mirrors (the loop's "
                                                         "protocol.segmentation_turns; default 1: the model alone)")
@@ -380,15 +380,15 @@ def main(argv: list[str] | None = None) -> int:
                                                          "training scenes, to see how well a model fits them)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
-    try:
-        result, extra = evaluate(args.checkpoint, args.data, args.split, not args.no_corruptions, args.fps_runs,
-                                 turns=args.turns, every=args.every)
-    except (CheckpointError, DatasetError, ConfigError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
     # Under runs/, never beside the checkpoint: checkpoints/ is committed and holds only models.
     out = Path(args.out or Path("runs") / "eval" / f"{Path(args.checkpoint).stem}_{args.split}")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        check_writable(out, "--out")  # before the scoring: an unwritable --out must not cost it
+        result, extra = evaluate(args.checkpoint, args.data, args.split, not args.no_corruptions, args.fps_runs,
+                                 turns=args.turns, every=args.every)
+    except (CheckpointError, DatasetError, ConfigError, ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if plot_curves(extra["model"], out / "curves.png"):
         result["figures"] = [str(out / "curves.png")]
     if extra["figure"] is not None:

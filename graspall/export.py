@@ -27,6 +27,7 @@ import torch
 from torch import nn
 
 from graspall.config import ConfigError, from_dict, to_dict
+from graspall.dataset import check_writable
 from graspall.model import CheckpointError, load_model
 from graspall.model.config import ExperimentConfig
 
@@ -193,8 +194,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --out {args.out}: expected a .onnx file name", file=sys.stderr)
         return 2
     try:
+        check_writable(Path(args.out).parent, "--out")  # before the export's work
         out = export(args.checkpoint, args.out)
-    except CheckpointError as exc:
+    except (CheckpointError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {out}")

@@ -37,7 +37,7 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from graspall.config import ConfigError, check_seed, count_arg, from_dict, load_config, project_path, require
-from graspall.dataset import DatasetError, MiggDataset
+from graspall.dataset import DatasetError, MiggDataset, check_writable
 from graspall.grasp import garment_region
 from graspall.hal import Observation
 from graspall.model import CheckpointError, load_weights, read_checkpoint, save_checkpoint
@@ -415,8 +415,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.epochs is not None:
             cfg.epochs = args.epochs
         cfg.validate()
+        check_writable(Path(args.out), "--out")  # before the datasets are read and the epochs run
         best = train(cfg, args.data, args.val, Path(args.out), args.quiet)
-    except (ConfigError, CheckpointError, DatasetError) as exc:
+    except (ConfigError, CheckpointError, DatasetError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"best epoch {best['epoch']}: validation accuracy {best['accuracy']} -> {Path(args.out) / 'model.pt'}")

@@ -19,8 +19,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from graspall.config import seed_arg
+from graspall.config import count_arg, seed_arg
 from graspall.data import GroupArrays, load_groups
+from graspall.dataset import check_writable
 from graspall.model import CheckpointError, load_model, save_checkpoint
 
 
@@ -50,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", required=True, help="the dataset the checkpoint was trained on (its train split)")
     ap.add_argument("--batches", type=int, default=150)
     ap.add_argument("--seed", type=seed_arg, default=0)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=count_arg, default=2)
     ap.add_argument("--out", required=True, help="the recalibrated checkpoint to write (never over the input)")
     args = ap.parse_args(argv)
     if Path(args.out).resolve() == Path(args.checkpoint).resolve():
@@ -61,13 +62,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     torch.set_num_threads(args.threads)
     try:
+        check_writable(Path(args.out).parent, "--out")  # before the recalibration's work
         model, cfg, payload = load_model(args.checkpoint)
         m = cfg.model
         data = load_groups(args.data, "train", m.input_size, m.depth_scale_m, (m.canny_low, m.canny_high),
                            cfg.train.depth_enhance)
         if data.categories != payload["categories"]:
             raise CheckpointError(f"{args.checkpoint} predicts {payload['categories']}, {args.data} has {data.categories}")
-    except (CheckpointError, ValueError) as exc:
+    except (CheckpointError, ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     layers = recalibrate_batch_norm(model, data, args.batches, cfg.train.batch_size, args.seed)

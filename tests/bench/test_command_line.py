@@ -1,4 +1,5 @@
-"""Benchmarks (and the bridge server) refuse a count of nothing, or an input that is not there, before any work and with nothing written."""
+"""Benchmarks, the model commands and the bridge server refuse a count of nothing, an input that is not there, or an
+output they could not write, before any work and with nothing written."""
 from __future__ import annotations
 
 import pytest
@@ -32,3 +33,26 @@ def test_the_bridge_benchmark_runs_one_of_its_benchmarks_not_whichever_comes_fir
     with pytest.raises(SystemExit) as exit_:
         main(["--fuzz", "5", "--watchdog", "5"])
     assert exit_.value.code == 2 and "give one" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("module,args", [
+    ("graspall.export", ["--checkpoint", "checkpoints/graspall.pt", "--out", "{out}.onnx"]),
+    ("graspall.evaluate", ["--checkpoint", "checkpoints/graspall.pt", "--data", "{tmp}", "--out", "{out}"]),
+    ("graspall.recalibrate", ["--checkpoint", "checkpoints/graspall.pt", "--data", "{tmp}", "--out", "{out}.pt"]),
+    ("graspall.namer", ["--data", "{tmp}", "--val", "{tmp}", "--out", "{out}"]),
+    ("bench.model_speed", ["--out", "{out}.json"]), ("bench.model_speed", ["--onnx-parts", "--out", "{out}.json"]),
+    ("bench.grasp_speed", ["--out", "{out}.json"]), ("bench.held_view", ["--out", "{out}.json"]),
+    ("bench.category_decision", ["--data", "{tmp}", "--out", "{out}.json"]),
+    ("bench.domain_shift", ["--data", "{tmp}", "--out", "{out}.json"]),
+    ("bench.bridge", ["--fuzz", "10", "--out", "{out}.json"]),
+    ("bench.illumination", ["--out", "{out}"]), ("bench.illumination", ["--out", "{tmp}/run", "--img", "{out}"]),
+])
+def test_an_output_that_cannot_be_written_is_refused_before_any_work(module, args, tmp_path, capsys):
+    """Each of these once ran its work (up to an hour of trials) and then died writing the result."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")  # a folder cannot be made under a file
+    main = __import__(module, fromlist=["main"]).main
+    filled = [a.format(out=blocker / "result", tmp=tmp_path) for a in args]
+    assert main(filled) == 2
+    assert "cannot write into" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.rglob("*") if p.is_file()] == ["a_file"]  # (an output folder may be made)
