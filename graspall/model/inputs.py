@@ -19,8 +19,15 @@ class InputError(ValueError):
     """An RGB or depth frame is not what the model takes; the message says what was expected."""
 
 
-def check_frame(rgb: np.ndarray, depth: np.ndarray) -> None:
-    """Refuse wrong channel counts, dtypes, mismatched sizes and depth that is not in metres."""
+def median_valid_depth(depth: np.ndarray) -> float:
+    """The median of the frame's valid (finite, positive) depths; 0 when there is none."""
+    valid = np.isfinite(depth) & (depth > 0)
+    return float(np.median(depth[valid])) if valid.any() else 0.0
+
+
+def check_frame(rgb: np.ndarray, depth: np.ndarray) -> float:
+    """Refuse wrong channel counts, dtypes, mismatched sizes and depth that is not in metres; returns the median
+    valid depth (m), which the depth encoding measures heights from."""
     if rgb.ndim != 3 or rgb.shape[2] != 3:
         raise InputError(f"rgb: expected (H, W, 3), got shape {rgb.shape}")
     if rgb.dtype != np.uint8:
@@ -32,19 +39,20 @@ def check_frame(rgb: np.ndarray, depth: np.ndarray) -> None:
     if not np.issubdtype(depth.dtype, np.floating):
         raise InputError(f"depth: expected float metres, got {depth.dtype} (uint16 millimetres? use "
                          "graspall.imaging.mm_to_depth)")
-    valid = depth[np.isfinite(depth) & (depth > 0)]
-    if valid.size == 0:
+    if not (np.isfinite(depth) & (depth > 0)).any():
         raise InputError("depth: no valid pixel (all zero or non-finite)")
-    median = float(np.median(valid))
+    median = median_valid_depth(depth)
     if not DEPTH_RANGE_M[0] <= median <= DEPTH_RANGE_M[1]:
         hint = " (millimetres? divide by 1000)" if median > DEPTH_RANGE_M[1] else ""
         raise InputError(f"depth: median valid value {median:.3g} is outside {DEPTH_RANGE_M} metres{hint}")
+    return median
 
 
-def encode_depth(depth: np.ndarray, scale_m: float) -> np.ndarray:
-    """(2, H, W) float32: height above the median valid depth in units of scale_m, and validity."""
+def encode_depth(depth: np.ndarray, scale_m: float, median: float | None = None) -> np.ndarray:
+    """(2, H, W) float32: height above ``median`` (default: this frame's median valid depth) in units of scale_m,
+    and validity."""
     valid = np.isfinite(depth) & (depth > 0)
-    median = float(np.median(depth[valid])) if valid.any() else 0.0
+    median = median_valid_depth(depth) if median is None else median
     height = np.where(valid, (median - np.nan_to_num(depth)) / scale_m, 0.0)
     return np.stack([height, valid]).astype(np.float32)
 
@@ -52,15 +60,20 @@ def encode_depth(depth: np.ndarray, scale_m: float) -> np.ndarray:
 def prepare(rgb: np.ndarray, depth: np.ndarray, size: int, depth_scale_m: float,
             depth_enhance: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """A frame at the model's size: RGB (size, size, 3) uint8 and depth (2, size, size) float32."""
-    check_frame(rgb, depth)
+    median = check_frame(rgb, depth)
     if depth_enhance:
         depth = enhance_depth(depth)
+        median = median_valid_depth(depth)
     if rgb.shape[:2] != (size, size):
         rgb = cv2.resize(rgb, (size, size), interpolation=cv2.INTER_AREA)
-    encoded = encode_depth(depth, depth_scale_m)
-    if encoded.shape[1:] != (size, size):
-        encoded = np.stack([cv2.resize(ch, (size, size), interpolation=cv2.INTER_NEAREST) for ch in encoded])
-    return rgb, encoded
+    if depth.shape != (size, size):
+        # Nearest-neighbour resizing picks whole pixels, and the encoding is pixel by pixel: picking the depths
+        # first and encoding the picks gives the same channels for a quarter of the work (the median is the
+        # whole frame's, measured once). cv2 resizes 32- and 64-bit floats only; others are widened first.
+        if depth.dtype not in (np.float32, np.float64):
+            depth = depth.astype(np.float32)
+        depth = cv2.resize(depth, (size, size), interpolation=cv2.INTER_NEAREST)
+    return rgb, encode_depth(depth, depth_scale_m, median)
 
 
 def to_tensors(rgb: np.ndarray, depth: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:

@@ -181,6 +181,24 @@ def test_prepare_resizes_and_encodes_height_above_the_median():
     assert np.isclose(enc[0].max(), 1.0) and enc[1, 0, 0] == 0.0 and enc[0, 0, 0] == 0.0
 
 
+@pytest.mark.parametrize("shape,size,enhance", [((256, 256), 128, False), ((240, 320), 128, True), ((97, 131), 64, False)])
+def test_prepare_picks_the_depths_it_encodes_as_resizing_the_encoding_would(shape, size, enhance):
+    """The encoding at frame size, then its channels resized by nearest neighbour: what ``prepare`` must give
+    (it picks the depths first, for a quarter of the work), holes, NaN and the whole frame's median included."""
+    import cv2
+    from graspall.depth import enhance_depth
+    from graspall.model.inputs import encode_depth
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (*shape, 3), dtype=np.uint8)
+    depth = (0.8 + rng.random(shape)).astype(np.float32)
+    depth[rng.random(shape) < 0.05] = 0.0
+    depth[rng.random(shape) < 0.01] = np.nan
+    full = encode_depth(enhance_depth(depth) if enhance else depth, 0.1)
+    expected = np.stack([cv2.resize(ch, (size, size), interpolation=cv2.INTER_NEAREST) for ch in full])
+    _, encoded = prepare(rgb, depth, size, 0.1, enhance)
+    assert encoded.dtype == np.float32 and np.array_equal(encoded, expected)
+
+
 def test_depth_skips_carry_fine_depth_to_the_mask():
     plain, skipped = build_model(tiny_cfg()), build_model(tiny_cfg(depth_skips=True))
     assert plain.depth_skips is None
