@@ -39,9 +39,9 @@ def check_frame(rgb: np.ndarray, depth: np.ndarray) -> float:
     if not np.issubdtype(depth.dtype, np.floating):
         raise InputError(f"depth: expected float metres, got {depth.dtype} (uint16 millimetres? use "
                          "graspall.imaging.mm_to_depth)")
-    if not (np.isfinite(depth) & (depth > 0)).any():
-        raise InputError("depth: no valid pixel (all zero or non-finite)")
     median = median_valid_depth(depth)
+    if median == 0.0:  # valid depths are positive, so only a frame without one has this median
+        raise InputError("depth: no valid pixel (all zero or non-finite)")
     if not DEPTH_RANGE_M[0] <= median <= DEPTH_RANGE_M[1]:
         hint = " (millimetres? divide by 1000)" if median > DEPTH_RANGE_M[1] else ""
         raise InputError(f"depth: median valid value {median:.3g} is outside {DEPTH_RANGE_M} metres{hint}")
