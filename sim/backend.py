@@ -276,15 +276,26 @@ def plan_place(tub_floor: np.ndarray, heading: np.ndarray, cfg: TrialConfig,
     open. Returns (carry pose, over the tub, the lowering waypoints).
     """
     a, b = cfg.arm, cfg.baskets
-    d = np.asarray(heading, dtype=np.float64)[:2]
-    d = d / max(np.linalg.norm(d), 1e-9)
     try:
-        carry_here = solve_grasp(np.array([*(a.carry_radius_m * d), a.carry_height_m]), q_seed, (90.0, 80.0, 65.0, 50.0))[0].q
+        carry_here = carry_pose(heading, a, q_seed)
         over, *lowering = _lowering_path(tuple(np.round(tub_floor, 6)), a.carry_height_m, b.release_above_floor_m,
                                          b.lower_start_far_m, b.lower_end_far_m)
     except UnreachableError as exc:
         return str(exc)
     return carry_here, over, lowering
+
+
+def carry_pose(heading: np.ndarray, arm: ArmConfig, q_seed: np.ndarray, height_m: float | None = None) -> np.ndarray:
+    """Joints that hold the gripper ``arm.carry_height_m`` (or ``height_m``) above the base, ``carry_radius_m`` from
+    its axis along ``heading`` (x, y), as near level as the arm reaches there: where a held garment hangs highest;
+    UnreachableError if no pose does."""
+    d = np.asarray(heading, dtype=np.float64)[:2]
+    d = d / max(np.linalg.norm(d), 1e-9)
+    z = arm.carry_height_m if height_m is None else height_m
+    return solve_grasp(np.array([*(arm.carry_radius_m * d), z]), q_seed, CARRY_TILTS_DEG)[0].q
+
+
+CARRY_TILTS_DEG = (90.0, 80.0, 65.0, 50.0)  # from top-down: level first, then as near it as the arm reaches
 
 
 @functools.lru_cache(maxsize=64)

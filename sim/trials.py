@@ -275,9 +275,37 @@ def preflight(cfg: TrialConfig) -> None:
     floor = np.array([-b.row_offset_m, 0.0, -b.floor_below_base_m])
     plan = plan_place(floor, np.array([1.0, 0.0]), cfg, HOME_Q)
     if isinstance(plan, str):
-        raise ConfigError(f"baskets.row_offset_m / floor_below_base_m / release_above_floor_m: the arm cannot lower "
-                          f"a garment to {b.release_above_floor_m} m over a tub floor {b.floor_below_base_m} m below "
-                          f"its base and {b.row_offset_m} m behind the rail ({plan})")
+        raise ConfigError(_placement_refusal(cfg, floor, plan))
+
+
+def _placement_refusal(cfg: TrialConfig, floor: np.ndarray, plan: str) -> str:
+    """Why the arm cannot carry a garment to a tub and lower it in, naming the keys at fault: the carry pose's
+    when the arm cannot hold it, else the tubs'; with the highest carry the rest of the cell allows."""
+    from dataclasses import replace
+    from sim.backend import carry_pose, plan_place
+    from sim.rm65b import UnreachableError
+    from sim.robot import HOME_Q
+    a, b, ahead = cfg.arm, cfg.baskets, np.array([1.0, 0.0])
+
+    def places(height_m: float) -> bool:
+        return not isinstance(plan_place(floor, ahead, replace(cfg, arm=replace(a, carry_height_m=height_m)), HOME_Q), str)
+    low, high = 0.0, min(a.carry_height_m, 1.0)  # the arm reaches under 0.8 m from its shoulder
+    if places(low):
+        while high - low > 0.01:  # the highest carry that still places, to a centimetre
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if places(mid) else (low, mid)
+        highest = f"a carry_height_m up to {low:.2f} m places garments in these tubs"
+    else:
+        highest = "no carry_height_m places garments in these tubs"
+    try:
+        carry_pose(ahead, a, HOME_Q)
+    except UnreachableError:
+        return (f"arm.carry_height_m / carry_radius_m: the arm cannot carry a garment {a.carry_height_m} m above its "
+                f"base, {a.carry_radius_m} m from its axis; allowed: {highest}")
+    return (f"baskets.row_offset_m / floor_below_base_m / release_above_floor_m, or arm.carry_height_m (the swing "
+            f"over the tub starts at it): the arm cannot lower a garment to {b.release_above_floor_m} m over a tub "
+            f"floor {b.floor_below_base_m} m below its base and {b.row_offset_m} m behind the rail ({plan}); "
+            f"{highest}")
 
 
 @dataclass

@@ -213,6 +213,17 @@ def test_the_default_cell_passes_its_preflight():
         validate_trials(cfg)
 
 
+def test_a_carry_pose_the_arm_cannot_hold_is_refused_naming_the_arm_keys_and_the_highest_it_holds():
+    cfg = TrialConfig()
+    cfg.arm.carry_height_m = 2.0  # once blamed on the tubs' keys, which were fine
+    with pytest.raises(ConfigError, match=r"arm.carry_height_m / carry_radius_m: .* allowed: a carry_height_m up to "
+                                          r"0\.\d\d m places garments in these tubs") as err:
+        preflight(validate_trials(cfg))
+    highest = float(str(err.value).split("up to ")[1].split(" m")[0])
+    cfg.arm.carry_height_m = highest
+    preflight(validate_trials(cfg))  # the height it names is one the arm holds
+
+
 def _move_cloth(tw, garment, offset) -> None:
     tw.client.resetMeshData(garment.body, vertices=(garment.vertices(tw.client) + offset).tolist())
 
