@@ -285,6 +285,9 @@ def plan_place(tub_floor: np.ndarray, heading: np.ndarray, cfg: TrialConfig,
     return carry_here, over, lowering
 
 
+CARRY_TILTS_DEG = (90.0, 80.0, 65.0, 50.0)  # from top-down: level first, then as near it as the arm reaches
+
+
 def carry_pose(heading: np.ndarray, arm: ArmConfig, q_seed: np.ndarray, height_m: float | None = None) -> np.ndarray:
     """Joints that hold the gripper ``arm.carry_height_m`` (or ``height_m``) above the base, ``carry_radius_m`` from
     its axis along ``heading`` (x, y), as near level as the arm reaches there: where a held garment hangs highest;
@@ -293,9 +296,6 @@ def carry_pose(heading: np.ndarray, arm: ArmConfig, q_seed: np.ndarray, height_m
     d = d / max(np.linalg.norm(d), 1e-9)
     z = arm.carry_height_m if height_m is None else height_m
     return solve_grasp(np.array([*(arm.carry_radius_m * d), z]), q_seed, CARRY_TILTS_DEG)[0].q
-
-
-CARRY_TILTS_DEG = (90.0, 80.0, 65.0, 50.0)  # from top-down: level first, then as near it as the arm reaches
 
 
 @functools.lru_cache(maxsize=64)
