@@ -141,9 +141,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--picture", help=f"the held garments' picture (default: {DEFAULT_PICTURE} with the default "
                                       "--out, else beside --out)")
     args = ap.parse_args(argv)
+    picture = figure_path(args.picture, args.out, DEFAULT_OUT, DEFAULT_PICTURE)
     try:
         check_writable(Path(args.out).parent, "--out")  # before the scenes: the results must have somewhere to go
-        check_writable(figure_path(args.picture, args.out, DEFAULT_OUT, DEFAULT_PICTURE).parent, "--picture")
+        check_writable(picture.parent, "--picture")
         cfg = validate_trials(load_config(TrialConfig, args.config))
         preflight(cfg)
     except (ConfigError, OSError) as exc:
@@ -173,8 +174,6 @@ def main(argv: list[str] | None = None) -> int:
     }
     report(result, args.out)
     if held:
-        picture = figure_path(args.picture, args.out, DEFAULT_OUT, DEFAULT_PICTURE)
-        picture.parent.mkdir(parents=True, exist_ok=True)
         _picture(held, picture)
         print(f"wrote {picture}")
     return 0

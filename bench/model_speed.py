@@ -31,7 +31,7 @@ import torch
 from bench.report import report
 from graspall.config import count_arg, load_config
 from graspall.dataset import check_writable
-from graspall.evaluate import flops, frame_timer, frame_times_summary
+from graspall.evaluate import WARM_UP_FRAMES, flops, frame_timer, frame_times_summary
 from graspall.export import OnnxModel, export_model, session_options, with_fixed_batch
 from graspall.model import build_model, count_parameters
 from graspall.model.config import ExperimentConfig
@@ -124,10 +124,10 @@ INTERLEAVE_BLOCK = 5  # frames timed in a row before the next model's turn
 def interleaved_times(timers: dict, runs: int, block: int = INTERLEAVE_BLOCK) -> dict[object, list[float]]:
     """Seconds of ``runs`` frames of every timer (``graspall.evaluate.frame_timer``), taken in turn ``block`` frames
     at a time with the order rotated every round, so a machine that slows down or speeds up during the bench
-    slows every model alike instead of the ones timed then; five frames of each first, left out, warm up."""
+    slows every model alike instead of the ones timed then; ``WARM_UP_FRAMES`` of each first, left out, warm up."""
     keys = list(timers)
     for key in keys:
-        for _ in range(5):
+        for _ in range(WARM_UP_FRAMES):
             timers[key]()
     times: dict[object, list[float]] = {key: [] for key in keys}
     rounds = -(-runs // block)
@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
               f"turns {m['torch_turns']['median_ms']} and {m['onnxruntime_turns']['median_ms']} ms", flush=True)
     report({"benchmark": "model_speed", "frame": 256, "design": f"interleaved: {INTERLEAVE_BLOCK} frames of each "
             "model, runtime and turn count in turn, the order rotated every round, until each has --runs frames; "
-            "5 frames of each first as warm-up", "runs": args.runs, "models": models}, args.out)
+            f"{WARM_UP_FRAMES} frames of each first as warm-up", "runs": args.runs, "models": models}, args.out)
     return 0
 
 

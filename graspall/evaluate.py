@@ -158,10 +158,13 @@ def frame_times_summary(times: Sequence[float], frame: int = 256) -> dict:
             "p90_ms": round(float(np.percentile(times, 90)) * 1000, 2), "fps": round(1000 / ms, 1)}
 
 
+WARM_UP_FRAMES = 5  # timed frames left out before a speed figure's: the first runs allocate and tune
+
+
 def frames_per_second(model: torch.nn.Module, cfg, frame: int = 256, runs: int = 50, turns: int = 1) -> dict:
-    """``frame_times_summary`` of ``runs`` frames timed by ``frame_timer``, after five left out as warm-up."""
+    """``frame_times_summary`` of ``runs`` frames timed by ``frame_timer``, after ``WARM_UP_FRAMES`` left out."""
     one_frame = frame_timer(model, cfg, frame, turns)
-    times = [one_frame() for _ in range(runs + 5)][5:]
+    times = [one_frame() for _ in range(runs + WARM_UP_FRAMES)][WARM_UP_FRAMES:]
     return frame_times_summary(times, frame)
 
 
